@@ -1,0 +1,142 @@
+"""Files: multi-layer EXR (linear radiance) and tone-mapped sRGB PNG previews.
+
+Every file is written to a temporary name in the target directory and renamed into place, so an
+interrupted or failed write never leaves a partial file under the final name.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import zlib
+import struct
+
+import numpy as np
+
+from .errors import FogvolError
+
+
+def _check_writable(path: str, what: str):
+    d = os.path.dirname(os.path.abspath(path)) or "."
+    if not os.path.isdir(d):
+        raise FogvolError(f"cannot write {what}: directory {d} does not exist", file=path)
+    if not os.access(d, os.W_OK):
+        raise FogvolError(f"cannot write {what}: directory {d} is not writable", file=path)
+    if os.path.isdir(path):
+        raise FogvolError(f"cannot write {what}: is a directory", file=path)
+
+
+def atomic_write(path: str, what: str, write_fn):
+    """Call write_fn(tmp_path) and rename the result onto path."""
+    _check_writable(path, what)
+    d = os.path.dirname(os.path.abspath(path))
+    base = os.path.basename(path)
+    root, ext = os.path.splitext(base)
+    fd, tmp = tempfile.mkstemp(prefix=f".{root}.", suffix=f".tmp{ext}", dir=d)
+    os.close(fd)
+    try:
+        write_fn(tmp)
+        os.replace(tmp, path)
+    except FogvolError:
+        _remove(tmp)
+        raise
+    except BaseException as exc:
+        _remove(tmp)
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        raise FogvolError(f"cannot write {what}: {type(exc).__name__}: {exc}".split("\n")[0], file=path) from None
+
+
+def _remove(p):
+    try:
+        os.remove(p)
+    except OSError:
+        pass
+
+
+def layers_of(result) -> dict[str, np.ndarray]:
+    """EXR channels of a render: beauty RGB, fog.*, surface.*, depth.Z, cost.fill, cost.shaded."""
+    ch = {}
+    for prefix, img in (("", result.beauty), ("fog.", result.fog), ("surface.", result.surface)):
+        for i, c in enumerate("RGB"):
+            ch[prefix + c] = np.ascontiguousarray(img[..., i], dtype=np.float32)
+    ch["depth.Z"] = np.ascontiguousarray(result.depth, dtype=np.float32)
+    ch["cost.fill"] = np.ascontiguousarray(result.fill, dtype=np.float32)
+    ch["cost.shaded"] = np.ascontiguousarray(result.shaded, dtype=np.float32)
+    return ch
+
+
+def write_exr(path: str, channels: dict[str, np.ndarray], header: dict | None = None, half: bool = False):
+    import OpenEXR
+
+    chans = {}
+    for name, arr in channels.items():
+        a = np.asarray(arr)
+        if not np.all(np.isfinite(a)):
+            raise FogvolError(f"refusing to write non-finite values in channel {name}", file=path)
+        chans[name] = np.ascontiguousarray(a.astype(np.float16 if half and not name.startswith(("depth", "cost"))
+                                                    else np.float32))
+    hdr = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for k, v in (header or {}).items():
+        hdr[k] = v
+
+    def write(tmp):
+        with OpenEXR.File(hdr, chans) as f:
+            f.write(tmp)
+
+    atomic_write(path, "EXR", write)
+
+
+def read_exr(path: str) -> dict[str, np.ndarray]:
+    import OpenEXR
+
+    with OpenEXR.File(path, separate_channels=True) as f:
+        return {name: np.array(c.pixels) for name, c in f.channels().items()}
+
+
+def exr_is_complete(path: str, required=("R", "G", "B")) -> bool:
+    """True when path is a readable EXR that holds the required channels."""
+    try:
+        ch = read_exr(path)
+    except Exception:
+        return False
+    return all(r in ch for r in required)
+
+
+def tonemap(rgb: np.ndarray, exposure: float | None = None) -> np.ndarray:
+    """Linear radiance to 8-bit sRGB: exposure (auto: 99.5th percentile of luminance -> 0.9),
+    a smooth shoulder (x / (1 + x) on a stretched scale) and the sRGB transfer curve."""
+    rgb = np.nan_to_num(np.asarray(rgb, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    rgb = np.maximum(rgb, 0.0)
+    if exposure is None:
+        lum = rgb @ np.array([0.2126, 0.7152, 0.0722])
+        p = float(np.percentile(lum, 99.5)) if lum.size else 0.0
+        exposure = 1.0 / p if p > 0 else 1.0
+    x = rgb * exposure
+    y = x * (1.0 + x / 4.0) / (1.0 + x)  # Reinhard with white point 2
+    y = np.clip(y, 0.0, 1.0)
+    srgb = np.where(y <= 0.0031308, 12.92 * y, 1.055 * np.power(y, 1.0 / 2.4) - 0.055)
+    return np.clip(np.round(srgb * 255.0), 0, 255).astype(np.uint8)
+
+
+def png_bytes(img8: np.ndarray) -> bytes:
+    """Encode an (H, W, 3) uint8 image as PNG (no dependency beyond zlib)."""
+    h, w, _ = img8.shape
+    raw = b"".join(b"\x00" + img8[j].tobytes() for j in range(h))
+
+    def chunk(tag, data):
+        c = struct.pack(">I", len(data)) + tag + data
+        return c + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+
+
+def write_png(path: str, rgb: np.ndarray, exposure: float | None = None):
+    data = png_bytes(tonemap(rgb, exposure))
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+
+    atomic_write(path, "PNG preview", write)

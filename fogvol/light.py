@@ -1,0 +1,185 @@
+"""The Überlight's controls as plain data (no kernels here).
+
+Names and defaults follow the classic shader (DESIGN.md §1). Validation rejects what has no sensible
+meaning (NaN, negative widths, ...); values that the classic formulas mishandle but that have a
+sensible limit (maxintensity = intensity with falloff, roundness 0, equal smoothstep edges, zero
+falloffdist) are accepted and given that limit by the shading code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import fields as F
+from .errors import FieldError
+
+MAX_ROUNDNESS = 10.0  # n = 2/roundness >= 0.2; the star-shaped superellipses beyond are not useful
+
+
+@dataclass
+class ShadowMap:
+    """Depth map rendered from the light through the scene's meshes."""
+
+    enabled: bool = True
+    resolution: int = 512
+    bias: float = 0.0  # constant depth bias, metres
+    slopebias: float = 1.5  # depth bias in texel footprints (scales with the map's resolution and depth)
+    filter: str = "bilinear"  # "nearest" (one tap) or "bilinear" (2x2 percentage-closer)
+
+    def __post_init__(self):
+        self.enabled = F.boolean("enabled", self.enabled)
+        self.resolution = F.integer("resolution", self.resolution, 8, 8192)
+        self.bias = F.real("bias", self.bias, 0.0)
+        self.slopebias = F.real("slopebias", self.slopebias, 0.0, 1000.0)
+        self.filter = F.choice("filter", self.filter, ("nearest", "bilinear"))
+
+
+def _frame(prefix: str, position, aim, up, matrix) -> np.ndarray:
+    if matrix is not None:
+        return F.rigid(f"{prefix}matrix", F.matrix4(f"{prefix}matrix", matrix))
+    return F.unit_frame(f"{prefix}aim", F.vector("position", position, 3), F.vector("aim", aim, 3),
+                        None if up is None else F.vector("up", up, 3))
+
+
+@dataclass
+class Blocker:
+    """A superellipse flag in the xy-plane of its own frame; it cuts the light rays that cross it."""
+
+    position: tuple = (0.0, 0.0, 1.0)
+    aim: tuple = (0.0, 0.0, 2.0)
+    up: tuple | None = None
+    matrix: object = None
+    width: float = 0.25
+    height: float = 0.25
+    wedge: float = 0.05
+    hedge: float = 0.05
+    roundness: float = 1.0
+
+    def __post_init__(self):
+        self.to_world = _frame("", self.position, self.aim, self.up, self.matrix)
+        self.width = F.real("width", self.width, 0.0)
+        self.height = F.real("height", self.height, 0.0)
+        self.wedge = F.real("wedge", self.wedge, 0.0)
+        self.hedge = F.real("hedge", self.hedge, 0.0)
+        if self.width + self.wedge <= 0.0 or self.height + self.hedge <= 0.0:
+            raise FieldError("width", self.width, "width+wedge and height+hedge must be > 0")
+        self.roundness = F.real("roundness", self.roundness, 0.0, MAX_ROUNDNESS)
+
+
+@dataclass
+class Uberlight:
+    """Barzel's cinematographic light with Gritz's controls (DESIGN.md §1)."""
+
+    type: str = "spot"
+    intensity: float = 1.0
+    color: tuple = (1.0, 1.0, 1.0)
+    cuton: float = 0.01
+    cutoff: float = 1.0e6
+    nearedge: float = 0.0
+    faredge: float = 0.0
+    falloff: float = 0.0
+    falloffdist: float = 1.0
+    maxintensity: float = 1.0
+    parallelrays: bool = False
+    shearx: float = 0.0
+    sheary: float = 0.0
+    width: float = 1.0
+    height: float = 1.0
+    wedge: float = 0.1
+    hedge: float = 0.1
+    roundness: float = 1.0
+    beamdistribution: float = 0.0
+    shadowcolor: tuple = (0.0, 0.0, 0.0)
+    cookie: object = None  # path to an EXR/PNG slide, or an (H, W, 3) float array
+    cookiewrap: str = "clamp"  # "clamp" or "wrap"
+    noiseamp: float = 0.0
+    noisefreq: float = 4.0
+    noiseoffset: tuple = (0.0, 0.0, 0.0)
+    blockers: list = field(default_factory=list)
+    shadow: ShadowMap = field(default_factory=ShadowMap)
+    position: tuple = (0.0, 0.0, 0.0)
+    aim: tuple = (0.0, 0.0, 1.0)
+    up: tuple | None = None
+    matrix: object = None
+
+    def __post_init__(self):
+        self.type = F.choice("type", self.type, ("spot", "omni"))
+        self.intensity = F.real("intensity", self.intensity, 0.0)
+        self.color = F.color("color", self.color)
+        self.cuton = F.real("cuton", self.cuton, 0.0)
+        self.cutoff = F.real("cutoff", self.cutoff, 0.0)
+        if self.cutoff < self.cuton:
+            raise FieldError("cutoff", self.cutoff, f"must be >= cuton ({self.cuton:g})")
+        self.nearedge = F.real("nearedge", self.nearedge, 0.0)
+        self.faredge = F.real("faredge", self.faredge, 0.0)
+        self.falloff = F.real("falloff", self.falloff, 0.0, 16.0)
+        self.falloffdist = F.real("falloffdist", self.falloffdist, 0.0)
+        self.maxintensity = F.real("maxintensity", self.maxintensity, 0.0)
+        self.parallelrays = F.boolean("parallelrays", self.parallelrays)
+        if self.parallelrays and self.type != "spot":
+            raise FieldError("parallelrays", True, "needs type = 'spot' (an omni light has no direction)")
+        self.shearx = F.real("shearx", self.shearx)
+        self.sheary = F.real("sheary", self.sheary)
+        self.width = F.real("width", self.width, 0.0)
+        self.height = F.real("height", self.height, 0.0)
+        self.wedge = F.real("wedge", self.wedge, 0.0)
+        self.hedge = F.real("hedge", self.hedge, 0.0)
+        if self.width + self.wedge <= 0.0:
+            raise FieldError("width", self.width, "width + wedge must be > 0")
+        if self.height + self.hedge <= 0.0:
+            raise FieldError("height", self.height, "height + hedge must be > 0")
+        self.roundness = F.real("roundness", self.roundness, 0.0, MAX_ROUNDNESS)
+        self.beamdistribution = F.real("beamdistribution", self.beamdistribution, 0.0, 1.0e4)
+        self.shadowcolor = F.color("shadowcolor", self.shadowcolor)
+        if self.cookie is not None and not isinstance(self.cookie, (str, np.ndarray)):
+            raise FieldError("cookie", self.cookie, "must be a file path or an (H, W, 3) array")
+        if isinstance(self.cookie, np.ndarray):
+            self.cookie = _cookie_array(self.cookie)
+        self.cookiewrap = F.choice("cookiewrap", self.cookiewrap, ("clamp", "wrap"))
+        self.noiseamp = F.real("noiseamp", self.noiseamp, 0.0)
+        self.noisefreq = F.real("noisefreq", self.noisefreq, 0.0, lo_open=True)
+        self.noiseoffset = F.vector("noiseoffset", self.noiseoffset, 3)
+        if not isinstance(self.blockers, (list, tuple)) or not all(isinstance(b, Blocker) for b in self.blockers):
+            raise FieldError("blockers", self.blockers, "must be a list of Blocker")
+        self.blockers = list(self.blockers)
+        if not isinstance(self.shadow, ShadowMap):
+            raise FieldError("shadow", self.shadow, "must be a ShadowMap")
+        self.to_world = _frame("", self.position, self.aim, self.up, self.matrix)
+
+    # -- derived quantities the renderer and the cost model share ---------------------------------
+    @property
+    def outer_width(self) -> float:
+        return self.width + self.wedge
+
+    @property
+    def outer_height(self) -> float:
+        return self.height + self.hedge
+
+    @property
+    def depth_range(self) -> tuple[float, float]:
+        """Depth interval (light z, or distance for omni) outside which the light is exactly zero."""
+        return max(self.cuton - self.nearedge, 0.0), self.cutoff + self.faredge
+
+    @property
+    def to_light(self) -> np.ndarray:
+        return np.linalg.inv(self.to_world)
+
+    def replace(self, **changes) -> "Uberlight":
+        keep = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        keep.update(changes)
+        return Uberlight(**keep)
+
+
+def _cookie_array(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float32)
+    if a.ndim == 2:
+        a = np.repeat(a[:, :, None], 3, axis=2)
+    if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
+        raise FieldError("cookie", a.shape, "array must be (H, W, 3)")
+    a = np.ascontiguousarray(a[:, :, :3])
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise FieldError("cookie", "array", "texels must be finite and >= 0")
+    return a

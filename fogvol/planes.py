@@ -1,0 +1,198 @@
+"""Light volumes, view-parallel sampling planes and their clipped polygons (host side, float64).
+
+The light's bounding volume is a convex polyhedron of six half-spaces (the hardware's six user
+clip planes): for a spot the pyramid of its outer superellipse's box between the depth window's
+ends, for parallel rays the corresponding prism, for an omni light the cube around its cutoff
+sphere. Planes are spaced uniformly in view depth through that volume's extent inside the camera
+frustum (and in front of the farthest visible surface); each plane's fragments are the pixels
+whose centre ray meets the plane inside the volume.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .light import Uberlight
+from .scene import Camera
+
+
+def light_halfspaces(light: Uberlight) -> np.ndarray:
+    """(6, 4) rows h with h . (p, 1) <= 0 inside, in light space."""
+    z0, z1 = light.depth_range
+    if light.type == "omni":
+        r = z1
+        return np.array([[1, 0, 0, -r], [-1, 0, 0, -r], [0, 1, 0, -r], [0, -1, 0, -r],
+                         [0, 0, 1, -r], [0, 0, -1, -r]], dtype=np.float64)
+    A, B = light.outer_width, light.outer_height
+    sx, sy = light.shearx, light.sheary
+    if light.parallelrays:
+        sides = [[1, 0, -sx, -A], [-1, 0, sx, -A], [0, 1, -sy, -B], [0, -1, sy, -B]]
+    else:
+        sides = [[1, 0, -(sx + A), 0], [-1, 0, sx - A, 0], [0, 1, -(sy + B), 0], [0, -1, sy - B, 0]]
+    return np.array(sides + [[0, 0, -1, z0], [0, 0, 1, -z1]], dtype=np.float64)
+
+
+def camera_halfspaces(cam: Camera) -> np.ndarray:
+    """The view frustum in camera space (x right, y up, looking down -z)."""
+    ty = cam.tan_half_fov
+    tx = ty * cam.width / cam.height
+    return np.array([[0, 0, 1, cam.near], [0, 0, -1, -cam.far], [1, 0, tx, 0], [-1, 0, tx, 0],
+                     [0, 1, ty, 0], [0, -1, ty, 0]], dtype=np.float64)
+
+
+def light_to_camera(light: Uberlight, cam: Camera) -> np.ndarray:
+    """4x4 taking camera-space points to light space."""
+    return light.to_light @ cam.to_world
+
+
+def halfspaces_in_camera(light: Uberlight, cam: Camera) -> np.ndarray:
+    h = light_halfspaces(light) @ light_to_camera(light, cam)
+    # normalise rows so tolerances below are in units of length
+    return h / np.linalg.norm(h[:, :3], axis=1, keepdims=True)
+
+
+def polyhedron_vertices(h: np.ndarray) -> np.ndarray:
+    """Vertices of the bounded convex polyhedron {p: h . (p, 1) <= 0} (rows of h normalised)."""
+    pts = []
+    for i, j, k in itertools.combinations(range(len(h)), 3):
+        a = h[[i, j, k], :3]
+        if abs(np.linalg.det(a)) < 1e-12:
+            continue
+        p = np.linalg.solve(a, -h[[i, j, k], 3])
+        scale = 1.0 + np.abs(p).max()
+        if np.all(h[:, :3] @ p + h[:, 3] <= 1e-9 * scale):
+            pts.append(p)
+    return np.array(pts) if pts else np.zeros((0, 3))
+
+
+@dataclass
+class LightFootprint:
+    """Where a light's volume is on screen and in view depth."""
+
+    halfspaces: np.ndarray  # (6, 4) in camera space, rows normalised
+    z_near: float  # view-depth extent of volume within the camera frustum
+    z_far: float
+    rect: tuple  # scissor (x0, y0, x1, y1), pixels, half-open
+    visible: bool
+
+
+def footprint(light: Uberlight, cam: Camera) -> LightFootprint:
+    h = halfspaces_in_camera(light, cam)
+    verts = polyhedron_vertices(np.vstack([h, camera_halfspaces(cam)]))
+    if len(verts) == 0:
+        return LightFootprint(h, 0.0, 0.0, (0, 0, 0, 0), False)
+    depth = -verts[:, 2]
+    ty = cam.tan_half_fov
+    tx = ty * cam.width / cam.height
+    sx = verts[:, 0] / np.maximum(depth, 1e-300) / tx
+    sy = verts[:, 1] / np.maximum(depth, 1e-300) / ty
+    px = (sx + 1.0) * 0.5 * cam.width
+    py = (1.0 - sy) * 0.5 * cam.height
+    x0 = int(np.clip(np.floor(px.min()) - 1, 0, cam.width))
+    x1 = int(np.clip(np.ceil(px.max()) + 1, 0, cam.width))
+    y0 = int(np.clip(np.floor(py.min()) - 1, 0, cam.height))
+    y1 = int(np.clip(np.ceil(py.max()) + 1, 0, cam.height))
+    zn, zf = max(float(depth.min()), cam.near), min(float(depth.max()), cam.far)
+    visible = x1 > x0 and y1 > y0 and zf > zn
+    return LightFootprint(h, zn, zf, (x0, y0, x1, y1), visible)
+
+
+@dataclass
+class PlaneSet:
+    """N planes at view depths z_k = start + (k + j) * spacing, k = 0..N-1, j in [0, 1)."""
+
+    start: float
+    spacing: float
+    count: int
+
+    def depths(self, jitter: float = 0.5) -> np.ndarray:
+        return self.start + (np.arange(self.count) + jitter) * self.spacing
+
+
+def place_planes(fp: LightFootprint, count: int, max_visible_depth: float) -> PlaneSet | None:
+    z0 = fp.z_near
+    z1 = min(fp.z_far, max_visible_depth)
+    if not fp.visible or not z1 > z0:
+        return None
+    return PlaneSet(start=z0, spacing=(z1 - z0) / count, count=count)
+
+
+def interleaved_offset(px, py):
+    """Per-pixel plane offset in [0, 1): interleaved gradient noise (Jimenez 2014), deterministic."""
+    px = np.asarray(px, dtype=np.float64)
+    py = np.asarray(py, dtype=np.float64)
+    v = 0.06711056 * px + 0.00583715 * py
+    v = 52.9829189 * (v - np.floor(v))
+    return v - np.floor(v)
+
+
+# --------------------------------------------------------------------------------------------------
+# per-plane polygons, for the cost model
+# --------------------------------------------------------------------------------------------------
+
+def clip_polygon(poly: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Sutherland-Hodgman: clip a convex polygon (M, 3) by half-spaces rows h . (p, 1) <= 0."""
+    for plane in h:
+        if len(poly) == 0:
+            break
+        d = poly @ plane[:3] + plane[3]
+        out = []
+        for a in range(len(poly)):
+            b = (a + 1) % len(poly)
+            pa, pb, da, db = poly[a], poly[b], d[a], d[b]
+            if da <= 0:
+                out.append(pa)
+            if (da < 0 < db) or (db < 0 < da):
+                out.append(pa + (pb - pa) * (da / (da - db)))
+        poly = np.array(out) if out else np.zeros((0, 3))
+    return poly
+
+
+def plane_polygon(fp: LightFootprint, cam: Camera, z: float) -> np.ndarray:
+    """The plane at view depth z clipped to the light volume, in pixel coordinates (M, 2)."""
+    ty = cam.tan_half_fov
+    tx = ty * cam.width / cam.height
+    quad = np.array([[-tx, -ty, -1.0], [tx, -ty, -1.0], [tx, ty, -1.0], [-tx, ty, -1.0]]) * z
+    poly = clip_polygon(quad, fp.halfspaces)
+    if len(poly) < 3:
+        return np.zeros((0, 2))
+    px = (poly[:, 0] / z / tx + 1.0) * 0.5 * cam.width
+    py = (1.0 - poly[:, 1] / z / ty) * 0.5 * cam.height
+    return np.stack([px, py], axis=1)
+
+
+def polygon_area(poly2: np.ndarray) -> float:
+    if len(poly2) < 3:
+        return 0.0
+    x, y = poly2[:, 0], poly2[:, 1]
+    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def rasterize_rows(poly2: np.ndarray, width: int, height: int):
+    """Pixel-centre coverage of a convex screen polygon: per row, the first and last covered column.
+
+    Returns (rows, x_first, x_last) for rows with coverage (x_last >= x_first). The test is the
+    hardware's: a pixel is a fragment when its centre lies inside the polygon.
+    """
+    if len(poly2) < 3:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
+    ys = np.arange(height) + 0.5
+    lo = np.full(height, np.inf)
+    hi = np.full(height, -np.inf)
+    n = len(poly2)
+    for a in range(n):
+        (xa, ya), (xb, yb) = poly2[a], poly2[(a + 1) % n]
+        if ya == yb:
+            continue
+        y_lo, y_hi = min(ya, yb), max(ya, yb)
+        sel = (ys >= y_lo) & (ys <= y_hi)
+        x = xa + (ys[sel] - ya) * (xb - xa) / (yb - ya)
+        lo[sel] = np.minimum(lo[sel], x)
+        hi[sel] = np.maximum(hi[sel], x)
+    first = np.maximum(np.ceil(lo - 0.5), 0)
+    last = np.minimum(np.floor(hi - 0.5), width - 1)
+    rows = np.nonzero((last >= first) & np.isfinite(lo))[0]
+    return rows, first[rows].astype(int), last[rows].astype(int)

@@ -1,0 +1,366 @@
+"""Simulated shader precisions: fp32, fp24 (R3x0's s16e7) and fp16 (IEEE half).
+
+Definitions (the R3x0 documentation leaves them open, so fogvol fixes them):
+
+* fp24 = s16e7: 1 sign bit, 7 exponent bits with bias 63, 16 stored mantissa bits (17 significant).
+  Largest finite value ``MAX24 = (2 - 2**-16) * 2**63``, smallest normal ``MIN24 = 2**-62``.
+  The top exponent is treated as reserved (as in IEEE), so these are the limits.
+* Rounding is applied to the exact-in-fp32 result of each operation: ``nearest`` rounds to the
+  nearest fp24 value, ties to even (default); ``truncate`` rounds toward zero.
+* Results whose rounded magnitude is below ``MIN24`` flush to zero, keeping their sign (no denormals).
+* Overflow saturates: anything beyond ``MAX24`` (including +-inf) becomes ``+-MAX24``. The hardware
+  may produce infinity here; fogvol saturates so that no Inf can reach an image.
+* NaN stays NaN (the shader code never produces one; the tests check that).
+* fp16 is IEEE binary16 with its subnormals and ties-to-even rounding, except that overflow
+  saturates to +-65504 for the same reason.
+
+The Warp functions below round a float32; their numpy twins (``round_fp24``, ``round_fp16``) round
+float32 or float64 arrays by bit manipulation and are bit-exact against each other and against an
+independent frexp-based reference in the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+MAX24 = (2.0 - 2.0**-16) * 2.0**63
+MIN24 = 2.0**-62
+MAX16 = 65504.0
+MIN16 = 2.0**-14
+
+PRECISIONS = ("fp32", "fp24", "fp16")
+ROUNDINGS = ("nearest", "truncate")
+
+# significant bits of each format (implied bit included)
+BITS = {"fp32": 24, "fp24": 17, "fp16": 11}
+
+
+# --------------------------------------------------------------------------------------------------
+# numpy twins
+# --------------------------------------------------------------------------------------------------
+
+def _round_bits(x: np.ndarray, keep: int, mode: str) -> np.ndarray:
+    """Round the significand of float32/float64 ``x`` to ``keep`` significant bits (exponent unbounded)."""
+    if x.dtype == np.float32:
+        utype, mbits = np.uint32, 23
+    else:
+        utype, mbits = np.uint64, 52
+    drop = mbits - (keep - 1)
+    b = x.view(utype)
+    one = utype(1)
+    low = utype((1 << drop) - 1)
+    if mode == "nearest":
+        half_minus = utype((1 << (drop - 1)) - 1)
+        b = b + half_minus + ((b >> utype(drop)) & one)
+    b = b & ~low
+    out = b.view(x.dtype)
+    # rounding must not turn inf/nan patterns into something else; those are handled by the callers
+    return out
+
+
+def _check_mode(mode: str):
+    if mode not in ROUNDINGS:
+        raise ValueError(f"rounding mode must be one of {ROUNDINGS}, not {mode!r}")
+
+
+def round_fp24(x, mode: str = "nearest") -> np.ndarray:
+    """Round float32/float64 values to fp24 (s16e7); returns the same dtype (float64 for others)."""
+    _check_mode(mode)
+    x = np.asarray(x)
+    if x.dtype not in (np.float32, np.float64):
+        x = x.astype(np.float64)
+    finite = np.isfinite(x)
+    r = _round_bits(np.where(finite, x, 0).astype(x.dtype), 17, mode)
+    a = np.abs(r)
+    r = np.where(a < MIN24, np.copysign(np.zeros_like(r), x), r)
+    r = np.where(a > MAX24, np.copysign(np.full_like(r, MAX24), x), r)
+    r = np.where(np.isinf(x), np.copysign(np.full_like(r, MAX24), x), r)
+    return np.where(np.isnan(x), x, r)
+
+
+def round_fp16(x, mode: str = "nearest") -> np.ndarray:
+    """Round float32/float64 values to IEEE half (with subnormals), overflow saturating at 65504."""
+    _check_mode(mode)
+    x = np.asarray(x)
+    if x.dtype not in (np.float32, np.float64):
+        x = x.astype(np.float64)
+    finite = np.isfinite(x)
+    xs = np.where(finite, x, 0).astype(x.dtype)
+    a = np.abs(xs)
+    normal = _round_bits(xs, 11, mode)
+    # subnormals are multiples of 2**-24; scaling by a power of two is exact
+    q = np.where(a < MIN16, xs, 0.0) * 2.0**24
+    sub = (np.rint(q) if mode == "nearest" else np.trunc(q)) * 2.0**-24
+    r = np.where(a < MIN16, sub, normal).astype(x.dtype)
+    r = np.copysign(r, xs)
+    r = np.where(np.abs(r) > MAX16, np.copysign(np.full_like(r, MAX16), x), r)
+    r = np.where(np.isinf(x), np.copysign(np.full_like(r, MAX16), x), r)
+    return np.where(np.isnan(x), x, r)
+
+
+def round_fp32(x, mode: str = "nearest") -> np.ndarray:
+    _check_mode(mode)
+    return np.asarray(x, dtype=np.float32)
+
+
+def rounding_function(precision: str, mode: str = "nearest"):
+    """The numpy twin for a precision name."""
+    return {"fp32": round_fp32, "fp24": round_fp24, "fp16": round_fp16}[precision], mode
+
+
+def round_to(x, precision: str, mode: str = "nearest") -> np.ndarray:
+    fn, mode = rounding_function(precision, mode)
+    return fn(x, mode)
+
+
+def unit_roundoff(precision: str, mode: str = "nearest") -> float:
+    """Largest relative error of one rounding: 2**-p for nearest, 2**(1-p) for truncation."""
+    p = BITS[precision]
+    return 2.0 ** (-p if mode == "nearest" else 1 - p)
+
+
+# --------------------------------------------------------------------------------------------------
+# Warp functions (float32 in, float32 out). Kernels pick one through wp.static at build time.
+# Modules that use them must compile with fuse_fp=False: an FMA contraction would break the split.
+# --------------------------------------------------------------------------------------------------
+
+@wp.func
+def _split(x: float, c: float):
+    # Veltkamp: rounds x to (24 - log2(c - 1)) significant bits, to nearest, ties to even
+    t = x * c
+    return t - (t - x)
+
+
+@wp.func
+def _binade(a: float):
+    # largest power of two <= a (a > 0 and normal)
+    p = _split(a, 8388609.0)
+    if p > a:
+        p = p * 0.5
+    return p
+
+
+_MAX24 = wp.constant(MAX24)
+_MIN24 = wp.constant(MIN24)
+_MAX16 = wp.constant(MAX16)
+_MIN16 = wp.constant(MIN16)
+
+
+@wp.func
+def rnd_fp32(x: float):
+    return x
+
+
+@wp.func
+def rnd_fp24(x: float):
+    v = wp.clamp(x, -_MAX24, _MAX24)
+    r = _split(v, 129.0)
+    if wp.abs(r) < _MIN24:
+        r = wp.copysign(0.0, x)
+    return r
+
+
+@wp.func
+def rnd_fp24_trunc(x: float):
+    v = wp.clamp(x, -_MAX24, _MAX24)
+    r = _split(v, 129.0)
+    a = wp.abs(v)
+    if wp.abs(r) > a:
+        r = r - wp.sign(v) * _binade(a) * 1.52587890625e-05
+    if wp.abs(r) < _MIN24:
+        r = wp.copysign(0.0, x)
+    return r
+
+
+@wp.func
+def rnd_fp16(x: float):
+    v = wp.clamp(x, -_MAX16, _MAX16)
+    r = float(0.0)
+    if wp.abs(v) >= _MIN16:
+        r = _split(v, 8193.0)
+    else:
+        # below 2**-14 the grid is 2**-24: adding 0.75 puts the float32 ulp there
+        r = wp.copysign((v + 0.75) - 0.75, v)
+    return r
+
+
+@wp.func
+def rnd_fp16_trunc(x: float):
+    v = wp.clamp(x, -_MAX16, _MAX16)
+    a = wp.abs(v)
+    r = float(0.0)
+    if a >= _MIN16:
+        r = _split(v, 8193.0)
+        if wp.abs(r) > a:
+            r = r - wp.sign(v) * _binade(a) * 0.0009765625
+    else:
+        r = (v + 0.75) - 0.75
+        if wp.abs(r) > a:
+            r = r - wp.sign(v) * 5.960464477539063e-08
+        r = wp.copysign(r, v)
+    return r
+
+
+_WARP_ROUNDERS = {
+    ("fp32", "nearest"): rnd_fp32,
+    ("fp32", "truncate"): rnd_fp32,
+    ("fp24", "nearest"): rnd_fp24,
+    ("fp24", "truncate"): rnd_fp24_trunc,
+    ("fp16", "nearest"): rnd_fp16,
+    ("fp16", "truncate"): rnd_fp16_trunc,
+}
+
+
+def warp_rounder(precision: str, mode: str = "nearest"):
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, not {precision!r}")
+    _check_mode(mode)
+    return _WARP_ROUNDERS[(precision, mode)]
+
+
+@wp.func_native("return ::exp2f(x);")
+def exp2(x: float) -> float: ...
+
+
+class ShaderOps:
+    """The ps_2_0 instruction vocabulary as Warp functions, each rounding its result once.
+
+    The light model is written in these operations, so the fp24 variant rounds exactly where the
+    pixel shader would (after every instruction) and the fp32 variant runs the same sequence
+    unrounded. ``pow`` is the ps_2_0 macro: log, mul, exp, each rounded.
+    """
+
+    def __init__(self, precision: str, mode: str):
+        R = warp_rounder(precision, mode)
+        self.precision, self.mode, self.round = precision, mode, R
+
+        @wp.func
+        def add(a: float, b: float):
+            return R(a + b)
+
+        @wp.func
+        def sub(a: float, b: float):
+            return R(a - b)
+
+        @wp.func
+        def mul(a: float, b: float):
+            return R(a * b)
+
+        @wp.func
+        def mad(a: float, b: float, c: float):
+            return R(a * b + c)
+
+        @wp.func
+        def rcp(a: float):
+            return R(1.0 / a)
+
+        @wp.func
+        def rsq(a: float):
+            return R(1.0 / wp.sqrt(wp.abs(a)))
+
+        @wp.func
+        def ex2(a: float):
+            return R(exp2(a))
+
+        @wp.func
+        def lg2(a: float):
+            return R(wp.log2(wp.abs(a)))
+
+        @wp.func
+        def pow_(a: float, b: float):
+            return ex2(mul(lg2(a), b))
+
+        @wp.func
+        def mn(a: float, b: float):
+            return wp.min(a, b)
+
+        @wp.func
+        def mx(a: float, b: float):
+            return wp.max(a, b)
+
+        @wp.func
+        def sat(a: float):
+            return wp.clamp(a, 0.0, 1.0)
+
+        @wp.func
+        def cmp(a: float, b: float, c: float):
+            # ps_2_0 cmp: a >= 0 ? b : c
+            return wp.where(a >= 0.0, b, c)
+
+        @wp.func
+        def lrp(t: float, a: float, b: float):
+            # ps_2_0 lrp: t * a + (1 - t) * b, one instruction
+            return R(t * a + (1.0 - t) * b)
+
+        @wp.func
+        def frc(a: float):
+            return R(a - wp.floor(a))
+
+        @wp.func
+        def dp3(a: wp.vec3, b: wp.vec3):
+            return R(wp.dot(a, b))
+
+        @wp.func
+        def r3(a: wp.vec3):
+            return wp.vec3(R(a[0]), R(a[1]), R(a[2]))
+
+        @wp.func
+        def mul3(a: wp.vec3, b: wp.vec3):
+            return r3(wp.cw_mul(a, b))
+
+        @wp.func
+        def scl3(a: wp.vec3, s: float):
+            return r3(a * s)
+
+        @wp.func
+        def add3(a: wp.vec3, b: wp.vec3):
+            return r3(a + b)
+
+        @wp.func
+        def sub3(a: wp.vec3, b: wp.vec3):
+            return r3(a - b)
+
+        @wp.func
+        def lrp3(t: float, a: wp.vec3, b: wp.vec3):
+            return r3(t * a + (1.0 - t) * b)
+
+        for name, fn in list(locals().items()):
+            if isinstance(fn, wp.Function):
+                setattr(self, name.rstrip("_"), fn)
+
+
+_OPS: dict = {}
+
+
+def shader_ops(precision: str, mode: str = "nearest") -> ShaderOps:
+    key = (precision, mode if precision != "fp32" else "nearest")
+    if key not in _OPS:
+        _OPS[key] = ShaderOps(*key)
+    return _OPS[key]
+
+
+_ROUND_KERNELS: dict = {}
+
+
+def _round_kernel(precision: str, mode: str):
+    key = (precision, mode)
+    if key not in _ROUND_KERNELS:
+        rnd = warp_rounder(precision, mode)
+
+        @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": False})
+        def round_array(x: wp.array(dtype=float), y: wp.array(dtype=float)):
+            i = wp.tid()
+            y[i] = wp.static(rnd)(x[i])
+
+        _ROUND_KERNELS[key] = round_array
+    return _ROUND_KERNELS[key]
+
+
+def warp_round(x, precision: str, mode: str = "nearest", device: str = "cpu") -> np.ndarray:
+    """Round a float32 array with the Warp functions the kernels use (for tests and tools)."""
+    x = np.ascontiguousarray(x, dtype=np.float32).ravel()
+    xa = wp.array(x, dtype=float, device=device)
+    ya = wp.empty_like(xa)
+    wp.launch(_round_kernel(precision, mode), dim=len(x), inputs=[xa, ya], device=device)
+    return ya.numpy()

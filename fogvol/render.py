@@ -1,0 +1,511 @@
+"""One frame: primary rays (depth buffer), then per light its shadow map and its sampling planes.
+
+For every light the kernel runs over the light's screen scissor only, one thread per pixel. A
+pixel's ray is intersected with the light's six clip planes (the clipped plane polygons, seen per
+pixel), so the loop visits only the planes whose fragment at this pixel lies inside the light
+volume and in front of the depth buffer, back to front:
+
+    C <- S_k w_k + T C,   T = exp(-sigma_t ds),   w = (1 - T) / sigma_t  (slab-exact in-scatter)
+
+with ds the ray length between planes; the last slab in front of a surface ends at the surface.
+S_k is the shader's output: Überlight x sigma_s x phase x exp(-sigma_t d_light). Blending is fp32
+(the frame buffer); the shader part runs in the scene's precision. Surfaces hit by the same pixel
+are lit by the same light function with their normal offset into the shadow map.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from . import planes as PL
+from .light import Uberlight
+from .precision import round_to, shader_ops
+from .scene import Scene
+from .shadow import build_shadow_map
+from .uberlight import (LIMITS, LightParams, features_of, light_constants, light_function, to_params,
+                        Features)
+
+LOG2E = 1.0 / math.log(2.0)
+wp.config.quiet = True
+
+
+@wp.struct
+class View:
+    width: int
+    height: int
+    tx: float
+    ty: float
+    near: float
+    far: float
+    cam_pos: wp.vec3
+    right: wp.vec3
+    up: wp.vec3
+    fwd: wp.vec3
+
+
+@wp.struct
+class LightFrame:
+    x0: int  # scissor origin of this launch
+    y0: int
+    origin: wp.vec3  # camera position in light space
+    dir_f: wp.vec3  # light-space ray direction per unit view depth = dir_f + sx dir_x + sy dir_y
+    dir_x: wp.vec3
+    dir_y: wp.vec3
+    to_light: wp.mat33  # world -> light rotation, for normals
+    clip0: wp.vec4  # the light volume's six clip planes in camera space
+    clip1: wp.vec4
+    clip2: wp.vec4
+    clip3: wp.vec4
+    clip4: wp.vec4
+    clip5: wp.vec4
+    start: float  # planes at start + (k + j) spacing
+    spacing: float
+    count: int
+    jitter: int
+    sigma_t: float
+    # shader constants of the medium (rounded)
+    att_log2: float  # -sigma_t * log2(e)
+    phase: wp.vec3  # sigma_s (1 - g^2) / 4 pi, 1 + g^2, 2 g
+    iso: float  # sigma_s / 4 pi
+    tiny: float
+    par_dir: wp.vec3  # parallel rays: propagation direction in light space
+    par_len: float  # |(shearx, sheary, 1)|
+    footprint: wp.vec2  # shadow texel footprint: per unit distance, constant (surface normal offset)
+
+
+@wp.func
+def slab_weight(x: float, ds: float):
+    # ds (1 - exp(-x)) / x with x = sigma_t ds: finite as x -> 0 and as x -> inf
+    if x < 1.0e-4:
+        return ds * (1.0 - 0.5 * x + x * x / 6.0)
+    return ds * (1.0 - wp.exp(-x)) / x
+
+
+@wp.func
+def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
+    a = c[0] * v[0] + c[1] * v[1] + c[2] * v[2]
+    lo = s0
+    hi = s1
+    if a > 0.0:
+        hi = wp.min(hi, -c[3] / a)
+    elif a < 0.0:
+        lo = wp.max(lo, -c[3] / a)
+    elif c[3] > 0.0:
+        hi = -1.0
+    return wp.vec2(lo, hi)
+
+
+@wp.func
+def interleaved(px: int, py: int):
+    v = 0.06711056 * float(px) + 0.00583715 * float(py)
+    v = 52.9829189 * (v - wp.floor(v))
+    return v - wp.floor(v)
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, face_albedo: wp.array(dtype=wp.vec3),
+                 depth: wp.array2d(dtype=float), normal: wp.array2d(dtype=wp.vec3),
+                 albedo: wp.array2d(dtype=wp.vec3)):
+    ty_, tx_ = wp.tid()
+    px = tx_ + x0
+    py = ty_ + y0
+    sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
+    sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
+    d = view.fwd + sx * view.right + sy * view.up
+    lr = wp.length(d)
+    dn = d / lr
+    s = view.far
+    n = -dn
+    alb = wp.vec3(0.0)
+    if has_mesh != 0:
+        o = view.cam_pos + d * view.near
+        q = wp.mesh_query_ray(mesh, o, dn, (view.far - view.near) * lr)
+        if q.result:
+            s = view.near + q.t / lr
+            n = q.normal
+            if wp.length(n) < 0.5:
+                n = -dn
+            n = wp.normalize(n)
+            if wp.dot(n, dn) > 0.0:
+                n = -n  # two-sided: inside-out and open meshes shade from the side we see
+            alb = face_albedo[q.face]
+    depth[py, px] = s
+    normal[py, px] = n
+    albedo[py, px] = alb
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def rect_sums(fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float), x0: int, y0: int, x1: int,
+              out: wp.array(dtype=wp.float64)):
+    j = wp.tid() + y0
+    a = wp.float64(0.0)
+    b = wp.float64(0.0)
+    for i in range(x0, x1):
+        a += wp.float64(fill[j, i])
+        b += wp.float64(shaded[j, i])
+    wp.atomic_add(out, 0, a)
+    wp.atomic_add(out, 1, b)
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, out: wp.array(dtype=float)):
+    j, i = wp.tid()
+    wp.atomic_max(out, 0, depth[j + y0, i + x0])
+
+
+_RENDER_KERNELS: dict = {}
+
+
+def render_kernel(F: Features, hg: bool, stats: bool):
+    key = (F.key(), hg, stats)
+    if key in _RENDER_KERNELS:
+        return _RENDER_KERNELS[key]
+    light = light_function(F)
+    O = shader_ops(F.precision, F.rounding)
+    mul, mad, rsq, ex2, mx, dp3, scl3, mul3, sub = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3, O.sub
+    parallel_static = F.parallel
+    full = F.full
+
+    @wp.func
+    def distance_and_cos(P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
+        # distance from the light along its ray, and cos of the scattering angle
+        if parallel != 0:
+            return wp.vec2(mul(mx(P[2], 0.0), fr.par_len), -wp.dot(fr.par_dir, dir_u))
+        r2 = mx(dp3(P, P), fr.tiny)
+        rs = rsq(r2)
+        return wp.vec2(mul(r2, rs), mul(-dp3(P, dir_u), rs))
+
+    @wp.func
+    def in_scatter(E: wp.vec3, P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
+        dc = distance_and_cos(P, dir_u, fr, parallel)
+        att = ex2(mul(dc[0], fr.att_log2))
+        p = fr.iso
+        if wp.static(hg):
+            y = rsq(mad(dc[1], -fr.phase[2], fr.phase[1]))
+            p = mul(fr.phase[0], mul(y, mul(y, y)))
+        return scl3(E, mul(att, p))
+
+    @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
+    def shade_light(view: View, fr: LightFrame, lp: LightParams, depth: wp.array2d(dtype=float),
+                    normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
+                    fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
+                    fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
+                    counts: wp.array(dtype=int)):
+        ty_, tx_ = wp.tid()
+        px = tx_ + fr.x0
+        py = ty_ + fr.y0
+        parallel = int(wp.static(1 if parallel_static else 0))
+        if wp.static(full):
+            parallel = lp.parallel
+        sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
+        sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
+        v = wp.vec3(sx, sy, -1.0)
+        lr = wp.length(v)
+        iv = wp.vec2(view.near, view.far)
+        iv = clip_interval(fr.clip0, v, iv[0], iv[1])
+        iv = clip_interval(fr.clip1, v, iv[0], iv[1])
+        iv = clip_interval(fr.clip2, v, iv[0], iv[1])
+        iv = clip_interval(fr.clip3, v, iv[0], iv[1])
+        iv = clip_interval(fr.clip4, v, iv[0], iv[1])
+        iv = clip_interval(fr.clip5, v, iv[0], iv[1])
+        s0 = iv[0]
+        s1 = iv[1]
+        if s1 < s0:
+            return
+        s_surf = depth[py, px]
+        dl = fr.dir_f + sx * fr.dir_x + sy * fr.dir_y
+        dir_u = dl / lr
+
+        # ---- sampling planes inside [s0, min(s1, surface)], back to front
+        j = float(0.5)
+        if fr.jitter != 0:
+            j = interleaved(px, py)
+        inv = 1.0 / fr.spacing
+        last = fr.count - 1
+        k_lo = wp.max(int(wp.ceil((s0 - fr.start) * inv - j)), 0)
+        k_ras = wp.min(int(wp.floor((s1 - fr.start) * inv - j)), last)
+        cut = s_surf < s1
+        k_hi = k_ras
+        if cut:
+            k_hi = wp.min(int(wp.floor((s_surf - fr.start) * inv - j)), last)
+            if fr.start + (float(k_hi) + j) * fr.spacing >= s_surf:
+                k_hi = k_hi - 1
+        if k_ras >= k_lo:
+            fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
+            if wp.static(stats):
+                wp.atomic_add(counts, k_lo, 1)
+                wp.atomic_add(counts, k_ras + 1, -1)
+        if k_hi >= k_lo:
+            shaded[py, px] = shaded[py, px] + float(k_hi - k_lo + 1)
+            if wp.static(stats):
+                wp.atomic_add(counts, fr.count + 1 + k_lo, 1)
+                wp.atomic_add(counts, fr.count + 1 + k_hi + 1, -1)
+            ds = fr.spacing * lr
+            x = fr.sigma_t * ds
+            T = wp.exp(-x)
+            w = slab_weight(x, ds)
+            w_last = w
+            if cut:
+                ds_last = (s_surf - (fr.start + float(k_hi) * fr.spacing)) * lr
+                w_last = slab_weight(fr.sigma_t * ds_last, ds_last)
+            C = wp.vec3(0.0)
+            wk = w_last
+            for kk in range(k_hi - k_lo + 1):
+                k = k_hi - kk
+                s = fr.start + (float(k) + j) * fr.spacing
+                P = fr.origin + s * dl
+                S = in_scatter(light(P, lp), P, dir_u, fr, parallel)
+                C = S * wk + C * T
+                wk = w
+            C = C * wp.exp(-fr.sigma_t * lr * (fr.start + float(k_lo) * fr.spacing))
+            fog[py, px] = fog[py, px] + C
+
+        # ---- the surface this pixel sees, if it lies in the light volume
+        if s_surf < view.far and s_surf >= s0 and s_surf <= s1:
+            P = fr.origin + s_surf * dl
+            n = fr.to_light * normal[py, px]
+            dist = wp.length(P)
+            if parallel != 0:
+                dist = wp.max(P[2], 0.0)
+            P = P + n * (fr.footprint[0] * dist + fr.footprint[1])
+            ndl = float(0.0)
+            if parallel != 0:
+                ndl = -dp3(n, fr.par_dir)
+            else:
+                ndl = mul(-dp3(n, P), rsq(mx(dp3(P, P), fr.tiny)))
+            if ndl > 0.0:
+                E = light(P, lp)
+                dc = distance_and_cos(P, dir_u, fr, parallel)
+                att = ex2(mul(mad(lr, s_surf, dc[0]), fr.att_log2))
+                k_d = mul(mul(ndl, att), 0.31830988618379067)
+                surf[py, px] = surf[py, px] + scl3(mul3(albedo[py, px], E), k_d)
+
+    _RENDER_KERNELS[key] = shade_light
+    return shade_light
+
+
+# --------------------------------------------------------------------------------------------------
+# host side
+# --------------------------------------------------------------------------------------------------
+
+@dataclass
+class LightStats:
+    features: str
+    planes: int
+    plane_start: float
+    plane_spacing: float
+    rect: tuple
+    fragments_rasterized: int
+    fragments_shaded: int
+    per_plane_rasterized: np.ndarray | None = None
+    per_plane_shaded: np.ndarray | None = None
+
+
+@dataclass
+class RenderResult:
+    beauty: np.ndarray  # (H, W, 3) float32, linear
+    fog: np.ndarray
+    surface: np.ndarray
+    depth: np.ndarray  # (H, W) view depth; camera far where nothing was hit
+    fill: np.ndarray  # (H, W) fragments rasterized per pixel (all lights)
+    shaded: np.ndarray  # (H, W) fragments shaded per pixel
+    seconds: float
+    planes: int
+    precision: str
+    lights: list = field(default_factory=list)
+
+    @property
+    def fragments_shaded(self) -> int:
+        return int(sum(l.fragments_shaded for l in self.lights))
+
+    @property
+    def fragments_rasterized(self) -> int:
+        return int(sum(l.fragments_rasterized for l in self.lights))
+
+
+def default_threads() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+class Renderer:
+    """Owns the device arrays of one scene and renders frames of it."""
+
+    def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None):
+        self.scene = scene
+        self.device = wp.get_device(device)
+        self.threads = threads or default_threads()
+        v, f, alb = scene.geometry()
+        self.has_mesh = len(f) > 0
+        if self.has_mesh:
+            self.mesh = wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
+                                indices=wp.array(f.ravel(), dtype=int, device=self.device))
+            self.face_albedo = wp.array(alb, dtype=wp.vec3, device=self.device)
+        else:
+            self.mesh = None
+            self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
+        self._pool = ThreadPoolExecutor(self.threads) if self.device.is_cpu and self.threads > 1 else None
+        self._loaded: set = set()
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown()
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def _view(self) -> View:
+        cam = self.scene.camera
+        vw = View()
+        vw.width, vw.height = cam.width, cam.height
+        vw.ty = cam.tan_half_fov
+        vw.tx = vw.ty * cam.width / cam.height
+        vw.near, vw.far = cam.near, cam.far
+        m = cam.to_world
+        vw.cam_pos = wp.vec3(*m[:3, 3])
+        vw.right = wp.vec3(*m[:3, 0])
+        vw.up = wp.vec3(*m[:3, 1])
+        vw.fwd = wp.vec3(*(-m[:3, 2]))
+        return vw
+
+    def _launch_tiled(self, kernel, rect, make_inputs):
+        x0, y0, x1, y1 = rect
+        h = y1 - y0
+        w = x1 - x0
+        if self._pool is None or h < 2 * self.threads:
+            wp.launch(kernel, dim=(h, w), inputs=make_inputs(x0, y0), device=self.device)
+            return
+        # more bands than threads: light volumes are uneven on screen
+        bands = min(h, self.threads * 8)
+        edges = np.linspace(y0, y1, bands + 1).astype(int)
+
+        def run(b):
+            ya, yb = edges[b], edges[b + 1]
+            if yb > ya:
+                wp.launch(kernel, dim=(yb - ya, w), inputs=make_inputs(x0, ya), device=self.device)
+
+        first = 0
+        if kernel not in self._loaded:
+            run(0)  # the first launch compiles or loads the module; threads must not race on it
+            self._loaded.add(kernel)
+            first = 1
+        list(self._pool.map(run, range(first, bands)))
+
+    def _frame(self, light: Uberlight, fp, ps, medium, precision, rounding, sm, jitter) -> LightFrame:
+        cam = self.scene.camera
+        fr = LightFrame()
+        m = PL.light_to_camera(light, cam)
+        r = m[:3, :3]
+        fr.origin = wp.vec3(*m[:3, 3])
+        fr.dir_f = wp.vec3(*(-r[:, 2]))
+        fr.dir_x = wp.vec3(*r[:, 0])
+        fr.dir_y = wp.vec3(*r[:, 1])
+        fr.to_light = wp.mat33(*light.to_light[:3, :3].astype(np.float32).ravel())
+        for i in range(6):
+            setattr(fr, f"clip{i}", wp.vec4(*fp.halfspaces[i]))
+        fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
+        fr.jitter = int(jitter)
+        fr.sigma_t = medium.sigma_t
+        g = medium.g
+        rnd = lambda x: float(round_to(np.float64(x), precision, rounding))  # noqa: E731
+        fr.att_log2 = rnd(-medium.sigma_t * LOG2E)
+        fr.phase = wp.vec3(rnd(medium.sigma_s * (1 - g * g) / (4 * math.pi)), rnd(1 + g * g), rnd(2 * g))
+        fr.iso = rnd(medium.sigma_s / (4 * math.pi))
+        fr.tiny = rnd(LIMITS[precision]["tiny"])
+        pdir = np.array([light.shearx, light.sheary, 1.0])
+        fr.par_len = rnd(np.linalg.norm(pdir))
+        fr.par_dir = wp.vec3(*(pdir / np.linalg.norm(pdir)))
+        fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
+        return fr
+
+    # -- one frame -----------------------------------------------------------------------------
+    def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
+               jitter: bool | None = None, stats: bool = False, full: bool = False) -> RenderResult:
+        """Render one frame. ``stats`` adds per-plane fragment counters (a kernel variant);
+        ``full`` forces every light through the kernel with all features compiled in."""
+        t0 = time.perf_counter()
+        sc = self.scene
+        rs = sc.render
+        planes = rs.planes if planes is None else planes
+        precision = rs.precision if precision is None else precision
+        rounding = rs.rounding if rounding is None else rounding
+        jitter = rs.jitter if jitter is None else jitter
+        cam = sc.camera
+        W, H = cam.width, cam.height
+        dev = self.device
+        view = self._view()
+        depth = wp.empty((H, W), dtype=float, device=dev)
+        normal = wp.empty((H, W), dtype=wp.vec3, device=dev)
+        albedo = wp.empty((H, W), dtype=wp.vec3, device=dev)
+        mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
+        self._launch_tiled(primary_rays, (0, 0, W, H), lambda ox, oy: [
+            view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
+        fog = wp.zeros((H, W), dtype=wp.vec3, device=dev)
+        surf = wp.zeros((H, W), dtype=wp.vec3, device=dev)
+        fill = wp.zeros((H, W), dtype=float, device=dev)
+        shaded = wp.zeros((H, W), dtype=float, device=dev)
+        totals = wp.zeros(2, dtype=wp.float64, device=dev)
+        light_stats = []
+        for light in sc.lights:
+            fp = PL.footprint(light, cam)
+            if not fp.visible:
+                continue
+            x0, y0, x1, y1 = fp.rect
+            far = wp.zeros(1, dtype=float, device=dev)
+            wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, far], device=dev)
+            ps = PL.place_planes(fp, planes, float(far.numpy()[0]))
+            if ps is None:
+                continue
+            F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
+            sm = build_shadow_map(light, self.mesh, dev) if self.has_mesh and light.shadow.enabled else None
+            lp = to_params(light, light_constants(light, F, sm), dev)
+            fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
+            kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats)
+            counts = wp.zeros(2 * planes + 2 if stats else 1, dtype=int, device=dev)
+
+            def inputs(ox, oy, fr=fr, lp=lp, counts=counts):
+                tile = LightFrame()
+                for name in LightFrame.vars:
+                    setattr(tile, name, getattr(fr, name))
+                tile.x0, tile.y0 = ox, oy
+                return [view, tile, lp, depth, normal, albedo, fog, surf, fill, shaded, counts]
+
+            before = self._rect_totals(fill, shaded, fp.rect, totals)
+            self._launch_tiled(kernel, fp.rect, inputs)
+            after = self._rect_totals(fill, shaded, fp.rect, totals)
+            st = LightStats(features=F.describe(), planes=planes, plane_start=ps.start, plane_spacing=ps.spacing,
+                            rect=fp.rect, fragments_rasterized=int(round(after[0] - before[0])),
+                            fragments_shaded=int(round(after[1] - before[1])))
+            if stats:
+                c = counts.numpy()
+                st.per_plane_rasterized = np.cumsum(c[:planes + 1])[:planes]
+                st.per_plane_shaded = np.cumsum(c[planes + 1:])[:planes]
+            light_stats.append(st)
+        fog_np, surf_np, depth_np = fog.numpy(), surf.numpy(), depth.numpy()
+        beauty = fog_np + surf_np
+        bg = np.asarray(rs.background, dtype=np.float32)
+        if np.any(bg > 0):
+            lr = np.linalg.norm(cam.pixel_directions(), axis=-1)
+            t_far = np.exp(-sc.medium.sigma_t * cam.far * lr)
+            beauty = beauty + np.where((depth_np >= cam.far)[..., None], bg * t_far[..., None], 0.0)
+        return RenderResult(beauty=beauty.astype(np.float32), fog=fog_np, surface=surf_np, depth=depth_np,
+                            fill=fill.numpy(), shaded=shaded.numpy(), seconds=time.perf_counter() - t0,
+                            planes=planes, precision=precision, lights=light_stats)
+
+    def _rect_totals(self, fill, shaded, rect, totals):
+        x0, y0, x1, y1 = rect
+        totals.zero_()
+        wp.launch(rect_sums, dim=y1 - y0, inputs=[fill, shaded, x0, y0, x1, totals], device=self.device)
+        return totals.numpy().copy()
+
+
+def render(scene: Scene, device: str = "cpu", **kwargs) -> RenderResult:
+    r = Renderer(scene, device=device)
+    try:
+        return r.render(**kwargs)
+    finally:
+        r.close()

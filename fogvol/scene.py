@@ -1,0 +1,395 @@
+"""Scenes: camera, homogeneous medium, diffuse meshes and Überlights, from TOML or from Python.
+
+A scene file is TOML; every table maps onto one dataclass here, unknown keys are errors, and every
+error names the file, the field path (``light[1].roundness``) and the value.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field, fields as dc_fields
+
+import numpy as np
+
+from . import fields as F
+from .errors import FieldError, FogvolError
+from .light import Blocker, ShadowMap, Uberlight
+
+MAX_PIXELS = 1 << 26  # 64 Mpix: beyond this the image buffers alone exceed what the renderer should take
+
+
+@dataclass
+class Camera:
+    position: tuple = (0.0, 0.0, 0.0)
+    look_at: tuple = (0.0, 0.0, -1.0)
+    up: tuple | None = None
+    fov: float = 45.0  # vertical, degrees
+    resolution: tuple = (640, 360)
+    near: float = 0.01
+    far: float = 1000.0
+
+    def __post_init__(self):
+        self.position = F.vector("position", self.position, 3)
+        self.look_at = F.vector("look_at", self.look_at, 3)
+        self.up = None if self.up is None else F.vector("up", self.up, 3)
+        self.fov = F.real("fov", self.fov, 0.0, 180.0, lo_open=True, hi_open=True)
+        self.resolution = resolution("resolution", self.resolution)
+        self.near = F.real("near", self.near, 0.0, lo_open=True)
+        self.far = F.real("far", self.far, 0.0, lo_open=True)
+        if self.far <= self.near:
+            raise FieldError("far", self.far, f"must be > near ({self.near:g})")
+        # x right, y up, z backwards (the camera looks along -z): a right-handed view frame
+        m = F.unit_frame("look_at", self.position, self.look_at, self.up)
+        self.to_world = m.copy()
+        self.to_world[:3, 2] = -m[:3, 2]
+
+    @property
+    def width(self) -> int:
+        return self.resolution[0]
+
+    @property
+    def height(self) -> int:
+        return self.resolution[1]
+
+    @property
+    def forward(self) -> np.ndarray:
+        return -self.to_world[:3, 2]
+
+    @property
+    def tan_half_fov(self) -> float:
+        return math.tan(math.radians(self.fov) * 0.5)
+
+    def pixel_directions(self) -> np.ndarray:
+        """(H, W, 3) world directions through pixel centres, scaled to unit view depth (float64)."""
+        w, h = self.resolution
+        t = self.tan_half_fov
+        sx = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * t * w / h
+        sy = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * t
+        r, u, f = self.to_world[:3, 0], self.to_world[:3, 1], self.forward
+        return f[None, None, :] + sx[None, :, None] * r[None, None, :] + sy[:, None, None] * u[None, None, :]
+
+    def replace(self, **changes) -> "Camera":
+        return _replace(self, changes)
+
+
+def resolution(name: str, value) -> tuple[int, int]:
+    if isinstance(value, str):
+        parts = value.lower().split("x")
+        if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+            raise FieldError(name, value, "must be WxH, e.g. 640x360")
+        value = (int(parts[0]), int(parts[1]))
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise FieldError(name, value, "must be [width, height]")
+    w = F.integer(f"{name}[0]", value[0], 1, 16384)
+    h = F.integer(f"{name}[1]", value[1], 1, 16384)
+    if w * h > MAX_PIXELS:
+        raise FieldError(name, value, f"more than {MAX_PIXELS} pixels")
+    return (w, h)
+
+
+@dataclass
+class Medium:
+    """Homogeneous medium. Give sigma_s and sigma_a, or sigma_t and albedo (1/metre)."""
+
+    sigma_s: float | None = None
+    sigma_a: float | None = None
+    sigma_t: float | None = None
+    albedo: float | None = None
+    g: float = 0.0  # Henyey-Greenstein asymmetry
+
+    def __post_init__(self):
+        by_parts = self.sigma_s is not None or self.sigma_a is not None
+        by_total = self.sigma_t is not None or self.albedo is not None
+        if by_parts and by_total:
+            raise FieldError("sigma_t", self.sigma_t, "give either sigma_s and sigma_a, or sigma_t and albedo")
+        if by_total:
+            st = F.real("sigma_t", 0.0 if self.sigma_t is None else self.sigma_t, 0.0)
+            al = F.real("albedo", 1.0 if self.albedo is None else self.albedo, 0.0, 1.0)
+            self.sigma_t, self.albedo = st, al
+            self.sigma_s, self.sigma_a = st * al, st * (1.0 - al)
+        else:
+            self.sigma_s = F.real("sigma_s", 0.0 if self.sigma_s is None else self.sigma_s, 0.0)
+            self.sigma_a = F.real("sigma_a", 0.0 if self.sigma_a is None else self.sigma_a, 0.0)
+            self.sigma_t = self.sigma_s + self.sigma_a
+            self.albedo = self.sigma_s / self.sigma_t if self.sigma_t > 0 else 1.0
+        if not math.isfinite(self.sigma_t):
+            raise FieldError("sigma_t", self.sigma_t, "must be finite")
+        self.g = F.real("g", self.g, -1.0, 1.0, lo_open=True, hi_open=True)
+
+    def replace(self, **changes) -> "Medium":
+        base = {"sigma_s": self.sigma_s, "sigma_a": self.sigma_a, "g": self.g}
+        if "sigma_t" in changes or "albedo" in changes:
+            base = {"sigma_t": self.sigma_t, "albedo": self.albedo, "g": self.g}
+        base.update(changes)
+        return Medium(**base)
+
+
+def transform_matrix(translate=(0.0, 0.0, 0.0), rotate=(0.0, 0.0, 0.0), scale=1.0) -> np.ndarray:
+    """T · Rz · Ry · Rx · S (rotate in degrees about x, then y, then z)."""
+    ax, ay, az = (math.radians(a) for a in rotate)
+    cx, sx, cy, sy, cz, sz = math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), math.cos(az), math.sin(az)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    s = np.diag(np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)))
+    m = np.eye(4)
+    m[:3, :3] = rz @ ry @ rx @ s
+    m[:3, 3] = translate
+    return m
+
+
+@dataclass
+class Mesh:
+    """A diffuse triangle mesh: a file trimesh reads (OBJ, PLY, STL, GLB, ...) or arrays / a trimesh."""
+
+    file: str | None = None
+    albedo: tuple = (0.7, 0.7, 0.7)
+    translate: tuple = (0.0, 0.0, 0.0)
+    rotate: tuple = (0.0, 0.0, 0.0)
+    scale: object = 1.0
+    matrix: object = None
+    vertices: object = None
+    faces: object = None
+    mesh: object = None  # a trimesh.Trimesh
+    base_dir: str = ""
+
+    def __post_init__(self):
+        self.albedo = F.color("albedo", self.albedo)
+        if max(self.albedo) > 1.0:
+            raise FieldError("albedo", self.albedo, "must be in [0, 1] (a diffuse surface reflects at most what it gets)")
+        self.translate = F.vector("translate", self.translate, 3)
+        self.rotate = F.vector("rotate", self.rotate, 3)
+        if isinstance(self.scale, (list, tuple, np.ndarray)):
+            self.scale = F.vector("scale", self.scale, 3)
+        else:
+            self.scale = F.real("scale", self.scale)
+        if not np.all(np.asarray(self.scale) != 0.0):
+            raise FieldError("scale", self.scale, "must be non-zero")
+        if self.matrix is not None:
+            m = F.matrix4("matrix", self.matrix)
+            if abs(np.linalg.det(m[:3, :3])) < 1e-12:
+                raise FieldError("matrix", self.matrix, "must be invertible")
+            self.to_world = m
+        else:
+            self.to_world = transform_matrix(self.translate, self.rotate, self.scale)
+        sources = sum(x is not None for x in (self.file, self.vertices, self.mesh))
+        if sources != 1:
+            raise FieldError("file", self.file, "give exactly one of file, vertices+faces or mesh")
+        self._geometry = None
+
+    def geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-space (V, 3) float64 vertices and (F, 3) int32 faces, loaded once."""
+        if self._geometry is None:
+            v, f = self._local_geometry()
+            vh = np.c_[v, np.ones(len(v))] @ self.to_world.T
+            self._geometry = (np.ascontiguousarray(vh[:, :3]), np.ascontiguousarray(f, dtype=np.int32))
+        return self._geometry
+
+    def _local_geometry(self):
+        if self.vertices is not None:
+            if self.faces is None:
+                raise FieldError("faces", None, "vertices need faces")
+            return _checked_arrays(np.asarray(self.vertices, dtype=np.float64), np.asarray(self.faces), "vertices")
+        if self.mesh is not None:
+            return _checked_arrays(np.asarray(self.mesh.vertices, dtype=np.float64), np.asarray(self.mesh.faces), "mesh")
+        return load_mesh_file(os.path.join(self.base_dir, self.file), self.file)
+
+
+def _checked_arrays(v: np.ndarray, f: np.ndarray, name: str):
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
+        raise FieldError(name, (v.shape, f.shape), "needs (V, 3) vertices and (F, 3) faces")
+    if not np.all(np.isfinite(v)):
+        raise FieldError(name, "vertices", "vertices must be finite")
+    if f.size and (f.min() < 0 or f.max() >= len(v)):
+        raise FieldError(name, "faces", "face indices out of range")
+    return v, f
+
+
+def load_mesh_file(path: str, shown: str):
+    import trimesh  # heavy import, only when a scene has mesh files
+
+    if not os.path.isfile(path):
+        raise FieldError("file", shown, f"no such mesh file ({path})")
+    try:
+        loaded = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise FieldError("file", shown, f"cannot read mesh: {type(exc).__name__}: {exc}".split("\n")[0])
+    if not hasattr(loaded, "faces") or len(loaded.faces) == 0:
+        raise FieldError("file", shown, "mesh has no triangles")
+    return _checked_arrays(np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces), "file")
+
+
+@dataclass
+class RenderSettings:
+    planes: int = 128
+    precision: str = "fp32"  # "fp32", "fp24" (s16e7, the R3x0 pixel pipe) or "fp16"
+    rounding: str = "nearest"  # fp24/fp16 rounding: "nearest" (ties to even) or "truncate"
+    jitter: bool = False  # per-pixel interleaved plane offsets (trades banding for fine noise)
+    background: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        self.planes = F.integer("planes", self.planes, 1, 65536)
+        self.precision = F.choice("precision", self.precision, ("fp32", "fp24", "fp16"))
+        self.rounding = F.choice("rounding", self.rounding, ("nearest", "truncate"))
+        self.jitter = F.boolean("jitter", self.jitter)
+        self.background = F.color("background", self.background)
+
+    def replace(self, **changes) -> "RenderSettings":
+        return _replace(self, changes)
+
+
+@dataclass
+class Scene:
+    camera: Camera = field(default_factory=Camera)
+    medium: Medium = field(default_factory=lambda: Medium(sigma_s=0.1, sigma_a=0.0))
+    lights: list = field(default_factory=list)
+    meshes: list = field(default_factory=list)
+    render: RenderSettings = field(default_factory=RenderSettings)
+    path: str | None = None  # the file it came from, for messages
+
+    def __post_init__(self):
+        for name, cls in (("camera", Camera), ("medium", Medium), ("render", RenderSettings)):
+            if not isinstance(getattr(self, name), cls):
+                raise FieldError(name, getattr(self, name), f"must be a {cls.__name__}")
+        for name, cls in (("lights", Uberlight), ("meshes", Mesh)):
+            items = getattr(self, name)
+            if not isinstance(items, (list, tuple)) or not all(isinstance(x, cls) for x in items):
+                raise FieldError(name, items, f"must be a list of {cls.__name__}")
+            setattr(self, name, list(items))
+
+    def replace(self, **changes) -> "Scene":
+        return _replace(self, changes)
+
+    def geometry(self):
+        """All meshes in world space: vertices (V, 3), faces (F, 3), per-face albedo (F, 3)."""
+        vs, fs, albs, base = [], [], [], 0
+        for i, m in enumerate(self.meshes):
+            try:
+                v, f = m.geometry()
+            except FieldError as e:
+                raise e.located(self.path, f"mesh[{i}]") from None
+            vs.append(v)
+            fs.append(f + base)
+            albs.append(np.broadcast_to(np.asarray(m.albedo, dtype=np.float32), (len(f), 3)))
+            base += len(v)
+        if not vs:
+            return np.zeros((0, 3)), np.zeros((0, 3), np.int32), np.zeros((0, 3), np.float32)
+        return np.concatenate(vs), np.concatenate(fs).astype(np.int32), np.concatenate(albs)
+
+
+def _replace(obj, changes):
+    keep = {f.name: getattr(obj, f.name) for f in dc_fields(obj)}
+    keep.update(changes)
+    return type(obj)(**keep)
+
+
+# --------------------------------------------------------------------------------------------------
+# TOML
+# --------------------------------------------------------------------------------------------------
+
+_TOP = {"camera", "medium", "render", "light", "mesh"}
+_INPUT_ONLY = {"base_dir", "vertices", "faces", "mesh", "matrix"}
+
+
+def _allowed(cls, exclude=()):
+    return {f.name for f in dc_fields(cls)} - set(exclude)
+
+
+def _build(cls, table, file, where, allowed, required=(), extra=None):
+    if not isinstance(table, dict):
+        raise FogvolError("must be a table", file=file, field=where, value=table)
+    for key in table:
+        if key not in allowed:
+            raise FogvolError("unknown field", file=file, field=f"{where}.{key}", value=table[key])
+    for key in required:
+        if key not in table:
+            raise FogvolError("missing required field", file=file, field=f"{where}.{key}", value=None)
+    kwargs = dict(table)
+    kwargs.update(extra or {})
+    try:
+        return cls(**kwargs)
+    except FieldError as e:
+        raise e.located(file, where) from None
+
+
+def _frame_keys(table, file, where):
+    if "matrix" in table and any(k in table for k in ("position", "aim", "up")):
+        raise FogvolError("give either matrix or position/aim/up", file=file, field=f"{where}.matrix",
+                          value=table["matrix"])
+
+
+def _list_of_tables(doc, key, file):
+    items = doc.get(key, [])
+    if isinstance(items, dict):
+        items = [items]
+    if not isinstance(items, list) or not all(isinstance(t, dict) for t in items):
+        raise FogvolError("must be an array of tables ([[%s]])" % key, file=file, field=key, value=items)
+    return items
+
+
+def scene_from_dict(doc: dict, file: str = "<scene>", base_dir: str = "") -> Scene:
+    for key in doc:
+        if key not in _TOP:
+            raise FogvolError("unknown table", file=file, field=key, value=doc[key])
+    if "camera" not in doc:
+        raise FogvolError("missing required table [camera]", file=file, field="camera", value=None)
+    if "medium" not in doc:
+        raise FogvolError("missing required table [medium]", file=file, field="medium", value=None)
+    camera = _build(Camera, doc["camera"], file, "camera", _allowed(Camera), required=("position", "look_at"))
+    medium = _build(Medium, doc["medium"], file, "medium", _allowed(Medium))
+    render = _build(RenderSettings, doc.get("render", {}), file, "render", _allowed(RenderSettings))
+
+    lights = []
+    for i, t in enumerate(_list_of_tables(doc, "light", file)):
+        where = f"light[{i}]"
+        _frame_keys(t, file, where)
+        t = dict(t)
+        shadow_t = t.pop("shadow", {})
+        blockers_t = t.pop("blocker", [])
+        if isinstance(blockers_t, dict):
+            blockers_t = [blockers_t]
+        shadow = _build(ShadowMap, shadow_t, file, f"{where}.shadow", _allowed(ShadowMap))
+        blockers = []
+        for j, bt in enumerate(blockers_t):
+            _frame_keys(bt, file, f"{where}.blocker[{j}]")
+            blockers.append(_build(Blocker, bt, file, f"{where}.blocker[{j}]", _allowed(Blocker)))
+        if isinstance(t.get("cookie"), str):
+            t["cookie"] = os.path.join(base_dir, t["cookie"])
+            if not os.path.isfile(t["cookie"]):
+                raise FogvolError(f"no such cookie file ({t['cookie']})", file=file, field=f"{where}.cookie",
+                                  value=doc["light"][i]["cookie"] if isinstance(doc["light"], list) else t["cookie"])
+        lights.append(_build(Uberlight, t, file, where, _allowed(Uberlight, {"blockers", "shadow"}) - set(),
+                             required=("position",), extra={"shadow": shadow, "blockers": blockers}))
+
+    meshes = []
+    for i, t in enumerate(_list_of_tables(doc, "mesh", file)):
+        where = f"mesh[{i}]"
+        allowed = _allowed(Mesh, {"base_dir", "vertices", "faces", "mesh"})
+        m = _build(Mesh, t, file, where, allowed, required=("file",), extra={"base_dir": base_dir})
+        meshes.append(m)
+
+    scene = Scene(camera=camera, medium=medium, lights=lights, meshes=meshes, render=render, path=file)
+    return scene
+
+
+def load_scene(path: str) -> Scene:
+    """Read and validate a scene file; meshes load lazily but are checked for existence here."""
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise FogvolError("no such scene file", file=path) from None
+    except IsADirectoryError:
+        raise FogvolError("is a directory, not a scene file", file=path) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise FogvolError(f"malformed TOML: {exc}", file=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FogvolError(f"cannot read scene file: {exc}", file=path) from None
+    scene = scene_from_dict(doc, file=path, base_dir=os.path.dirname(os.path.abspath(path)))
+    for i, m in enumerate(scene.meshes):
+        full = os.path.join(m.base_dir, m.file)
+        if not os.path.isfile(full):
+            raise FogvolError(f"no such mesh file ({full})", file=path, field=f"mesh[{i}].file", value=m.file)
+    return scene

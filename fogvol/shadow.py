@@ -1,0 +1,117 @@
+"""Shadow maps: depth seen from the light through the scene's meshes, by wp.Mesh ray queries.
+
+Layout (``depth`` is (faces, res, res), row 0 at the top):
+
+* spot: one perspective map over the light's box Q in [shearx -+ A] x [sheary -+ B] (Q = xy / z),
+  storing the light-space z of the first hit;
+* parallel rays: the same box in Q = xy - shear * z, orthographic, storing z;
+* omni: a cube map (faces +x, -x, +y, -y, +z, -z, OpenGL orientation) storing the distance |P|.
+
+A texel with no hit stores 3e38 (never in shadow; fp24 reads it as its largest value).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .light import Uberlight
+
+NO_HIT = 3.0e38
+
+
+@dataclass
+class ShadowMapData:
+    depth: np.ndarray | None  # (faces, res, res) float32 on the host, or None when kept on the device
+    device_depth: object  # wp.array3d on the render device
+    mapping: tuple  # (x, y, z, w): u = x Qx + y, v = z Qy + w (spot / parallel)
+    resolution: int
+    slope: float  # depth bias per unit depth (footprint of a texel, radial maps)
+    offset: float  # depth bias independent of depth (parallel maps)
+    footprint: tuple  # texel footprint (per unit depth, constant) for the surfaces' normal offset
+
+
+def map_geometry(light: Uberlight):
+    """Mapping coefficients and bias terms of a light's shadow map (host side, float64)."""
+    res = light.shadow.resolution
+    k = light.shadow.slopebias
+    if light.type == "omni":
+        per_depth = 2.0 / res
+        return (0.0, 0.0, 0.0, 0.0), k * per_depth, 0.0, (per_depth, 0.0)
+    A, B = light.outer_width, light.outer_height
+    shx, shy = light.shearx, light.sheary
+    mapping = (1.0 / (2 * A), (A - shx) / (2 * A), -1.0 / (2 * B), (shy + B) / (2 * B))
+    texel = 2.0 * max(A, B) / res
+    if light.parallelrays:
+        return mapping, 0.0, k * texel, (0.0, texel)
+    return mapping, k * texel, 0.0, (texel, 0.0)
+
+
+@wp.func
+def cube_direction(face: int, sc: float, tc: float):
+    if face == 0:
+        return wp.vec3(1.0, -tc, -sc)
+    if face == 1:
+        return wp.vec3(-1.0, -tc, sc)
+    if face == 2:
+        return wp.vec3(sc, 1.0, tc)
+    if face == 3:
+        return wp.vec3(sc, -1.0, -tc)
+    if face == 4:
+        return wp.vec3(sc, -tc, 1.0)
+    return wp.vec3(-sc, -tc, -1.0)
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, shear: wp.vec2,
+                depth: wp.array3d(dtype=float)):
+    # mode 0: spot (radial), 1: parallel rays, 2: omni cube map
+    f, j, i = wp.tid()
+    res = depth.shape[1]
+    sc = 2.0 * (float(i) + 0.5) / float(res) - 1.0
+    tc = 2.0 * (float(j) + 0.5) / float(res) - 1.0
+    origin_l = wp.vec3(0.0)
+    dir_l = wp.vec3(0.0)
+    if mode == 2:
+        dir_l = cube_direction(f, sc, tc)
+    else:
+        qx = box[0] + sc * box[1]
+        qy = box[2] - tc * box[3]
+        if mode == 1:
+            origin_l = wp.vec3(qx, qy, 0.0)
+            dir_l = wp.vec3(shear[0], shear[1], 1.0)
+        else:
+            dir_l = wp.vec3(qx, qy, 1.0)
+    dir_l = wp.normalize(dir_l)
+    o = wp.transform_point(to_world, origin_l)
+    d = wp.transform_vector(to_world, dir_l)
+    q = wp.mesh_query_ray(mesh, o, d, 1.0e30)
+    value = float(3.0e38)
+    if q.result:
+        if mode == 2:
+            value = q.t
+        else:
+            value = q.t * dir_l[2]
+    depth[f, j, i] = value
+
+
+def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False) -> ShadowMapData:
+    """Render ``light``'s shadow map against ``mesh`` (a wp.Mesh in world space) on ``device``."""
+    res = light.shadow.resolution
+    mapping, slope, offset, footprint = map_geometry(light)
+    if light.type == "omni":
+        faces, mode = 6, 2
+        box = wp.vec4(0.0)
+    else:
+        faces, mode = 1, (1 if light.parallelrays else 0)
+        box = wp.vec4(light.shearx, light.outer_width, light.sheary, light.outer_height)
+    depth = wp.empty((faces, res, res), dtype=float, device=device)
+    m = np.asarray(light.to_world, dtype=np.float32)
+    wp.launch(_render_map, dim=(faces, res, res),
+              inputs=[mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary), depth],
+              device=device)
+    host = depth.numpy() if keep_host else None
+    return ShadowMapData(depth=host, device_depth=depth, mapping=mapping, resolution=res,
+                         slope=slope, offset=offset, footprint=footprint)

@@ -1,0 +1,167 @@
+"""Textures the light projects: cookies (slides) and the tileable noise, plus their bilinear sampling.
+
+Texture space: u grows to the right, v grows downwards (row 0 is the top of the slide), texel
+centres at (i + 0.5) / size. Filtering happens "in the texture unit": in fp32, whatever the shader
+precision; the shader rounds the fetched value.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import warp as wp
+
+from .errors import FieldError
+
+NOISE_PERIOD = 16  # lattice cells per tile of the noise texture
+NOISE_TEXELS = 256  # texels per tile side
+NOISE_SEED = 2003  # the seed talk's year: the texture is the same on every run and machine
+
+_COORD_LIMIT = wp.constant(1.0e6)  # keeps float -> int conversion defined for wild coordinates
+
+
+@wp.func
+def texel_index(i: int, n: int, wrap: int):
+    if wrap != 0:
+        r = i % n
+        if r < 0:
+            r = r + n
+        return r
+    return wp.clamp(i, 0, n - 1)
+
+
+@wp.func
+def texel_coord(u: float, n: int):
+    return wp.clamp(u, -_COORD_LIMIT, _COORD_LIMIT) * float(n) - 0.5
+
+
+@wp.func
+def sample_scalar(tex: wp.array2d(dtype=float), u: float, v: float, wrap: int):
+    h = tex.shape[0]
+    w = tex.shape[1]
+    x = texel_coord(u, w)
+    y = texel_coord(v, h)
+    x0 = wp.floor(x)
+    y0 = wp.floor(y)
+    fx = x - x0
+    fy = y - y0
+    i0 = texel_index(int(x0), w, wrap)
+    i1 = texel_index(int(x0) + 1, w, wrap)
+    j0 = texel_index(int(y0), h, wrap)
+    j1 = texel_index(int(y0) + 1, h, wrap)
+    top = tex[j0, i0] + fx * (tex[j0, i1] - tex[j0, i0])
+    bot = tex[j1, i0] + fx * (tex[j1, i1] - tex[j1, i0])
+    return top + fy * (bot - top)
+
+
+@wp.func
+def sample_rgb(tex: wp.array2d(dtype=wp.vec3), u: float, v: float, wrap: int):
+    h = tex.shape[0]
+    w = tex.shape[1]
+    x = texel_coord(u, w)
+    y = texel_coord(v, h)
+    x0 = wp.floor(x)
+    y0 = wp.floor(y)
+    fx = x - x0
+    fy = y - y0
+    i0 = texel_index(int(x0), w, wrap)
+    i1 = texel_index(int(x0) + 1, w, wrap)
+    j0 = texel_index(int(y0), h, wrap)
+    j1 = texel_index(int(y0) + 1, h, wrap)
+    top = tex[j0, i0] + fx * (tex[j0, i1] - tex[j0, i0])
+    bot = tex[j1, i0] + fx * (tex[j1, i1] - tex[j1, i0])
+    return top + fy * (bot - top)
+
+
+# --------------------------------------------------------------------------------------------------
+# numpy twins (for the reference integrator, the ps_2_0 interpreter and tests)
+# --------------------------------------------------------------------------------------------------
+
+def bilinear_numpy(tex: np.ndarray, u, v, wrap: bool) -> np.ndarray:
+    """Bilinear lookup of an (H, W) or (H, W, C) array at texture coordinates u, v (float64)."""
+    h, w = tex.shape[:2]
+    u = np.clip(np.asarray(u, dtype=np.float64), -1e6, 1e6)
+    v = np.clip(np.asarray(v, dtype=np.float64), -1e6, 1e6)
+    x = u * w - 0.5
+    y = v * h - 0.5
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx, fy = x - x0, y - y0
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+
+    def idx(i, n):
+        return np.mod(i, n) if wrap else np.clip(i, 0, n - 1)
+
+    i0, i1, j0, j1 = idx(x0, w), idx(x0 + 1, w), idx(y0, h), idx(y0 + 1, h)
+    t = tex.astype(np.float64)
+    if t.ndim == 3:
+        fx, fy = fx[..., None], fy[..., None]
+    top = t[j0, i0] + fx * (t[j0, i1] - t[j0, i0])
+    bot = t[j1, i0] + fx * (t[j1, i1] - t[j1, i0])
+    return top + fy * (bot - top)
+
+
+def noise_texture(period: int = NOISE_PERIOD, texels: int = NOISE_TEXELS, seed: int = NOISE_SEED) -> np.ndarray:
+    """Tileable 2-D gradient (Perlin) noise in [0, 1], mean 0.5, as float32 (texels, texels).
+
+    One lattice cell spans texels / period texels; the shader divides its coordinates by ``period``
+    so that noise(freq * x) has one cell per 1 / freq, like RenderMan's noise().
+    """
+    rng = np.random.Generator(np.random.PCG64(seed))
+    angle = rng.uniform(0.0, 2.0 * np.pi, size=(period, period))
+    grad = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    c = (np.arange(texels) + 0.5) * period / texels
+    X, Y = np.meshgrid(c, c)  # X along columns (u), Y along rows (v)
+    xi, yi = np.floor(X).astype(int), np.floor(Y).astype(int)
+    fx, fy = X - xi, Y - yi
+
+    def dot_grad(ox, oy):
+        g = grad[(yi + oy) % period, (xi + ox) % period]
+        return g[..., 0] * (fx - ox) + g[..., 1] * (fy - oy)
+
+    def fade(t):
+        return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+
+    sx, sy = fade(fx), fade(fy)
+    n0 = dot_grad(0, 0) + sx * (dot_grad(1, 0) - dot_grad(0, 0))
+    n1 = dot_grad(0, 1) + sx * (dot_grad(1, 1) - dot_grad(0, 1))
+    n = n0 + sy * (n1 - n0)  # in about [-0.7, 0.7]
+    n = 0.5 + n / (2.0 * np.sqrt(0.5))
+    return np.clip(n, 0.0, 1.0).astype(np.float32)
+
+
+def load_cookie(path: str) -> np.ndarray:
+    """An RGB slide from EXR (linear) or PNG/other 8-bit formats (sRGB decoded to linear), (H, W, 3) float32."""
+    if not os.path.isfile(path):
+        raise FieldError("cookie", path, "no such file")
+    ext = os.path.splitext(path)[1].lower()
+    try:
+        if ext == ".exr":
+            import OpenEXR
+
+            with OpenEXR.File(path, separate_channels=True) as f:
+                ch = f.channels()
+                names = [n for n in ("R", "G", "B") if n in ch]
+                if len(names) == 3:
+                    img = np.stack([ch[n].pixels for n in names], axis=-1)
+                elif "Y" in ch:
+                    img = np.repeat(ch["Y"].pixels[..., None], 3, axis=-1)
+                else:
+                    raise ValueError("needs R, G, B or Y channels")
+        else:
+            from PIL import Image
+
+            with Image.open(path) as im:
+                img = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+            img = np.where(img <= 0.04045, img / 12.92, ((img + 0.055) / 1.055) ** 2.4)
+    except FieldError:
+        raise
+    except Exception as exc:
+        raise FieldError("cookie", path, f"cannot read image: {type(exc).__name__}: {exc}".split("\n")[0])
+    img = np.asarray(img, dtype=np.float32)
+    if img.ndim != 3 or img.shape[0] < 1 or img.shape[1] < 1:
+        raise FieldError("cookie", path, "image has no pixels")
+    if not np.all(np.isfinite(img)) or np.any(img < 0):
+        raise FieldError("cookie", path, "texels must be finite and >= 0")
+    return np.ascontiguousarray(img[:, :, :3])

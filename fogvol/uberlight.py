@@ -1,0 +1,678 @@
+"""The Überlight as Warp code: feature sets, host-side constants, and the specialized shading function.
+
+Frequency of evaluation follows the seed talk: everything that is constant for a frame is computed
+here on the host in float64 (reciprocal smoothstep widths, functions of roundness, packed
+parameters, logarithms of the falloff distances) and, in fp24/fp16, rounded as the constant
+registers would be. What varies per fragment is written in the ps_2_0 operations of
+:class:`fogvol.precision.ShaderOps`, so an fp24 kernel rounds after every instruction.
+
+Stable forms chosen where the classic formulas break (DESIGN.md §1, "known traps"):
+
+* superellipse: ``q = a b ((b x)^n + (a y)^n)^(-1/n)`` is rewritten with the normalized radius
+  ``rho = max(u, v) * (1 + (min/max)^n)^(1/n)``, ``u = x/a``, ``v = y/b`` (so ``q = 1/rho_in``,
+  ``r = 1/rho_out``) and ``smoothstep(q, r, 1)`` as ``sat(rho_out (rho_in - 1) / (rho_in - rho_out))``:
+  nothing is raised to a power above 1 in magnitude, so tiny roundness (huge n) neither overflows nor
+  underflows; the centre Q = 0 gives 0 (fully lit) and equal inner/outer shapes give a hard edge;
+* smoothstep with equal edges is a step (0 at and below the edge, 1 above): the host uses a huge
+  reciprocal width instead of dividing by zero;
+* spot points at z <= 0 get zero light: the near edge of the depth window is clamped at z = 0 and
+  the projection uses max(z, tiny);
+* near-falloff with maxintensity = intensity (M = 1, the defaults) is the limit of the formula, a
+  constant 1 inside falloffdist; maxintensity < intensity is treated as M = 1; falloffdist = 0 gives
+  (0/r)^falloff = 0; powers use log2 of floored arguments, never log(0) times 0;
+* beam distribution uses max(cos, tiny): behind the light the depth window is zero anyway;
+* intensity 0 simply gives 0 (M is not formed from it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import warp as wp
+
+from .light import Uberlight
+from .precision import round_to, shader_ops
+from .textures import noise_texture, sample_rgb, sample_scalar, load_cookie, NOISE_PERIOD
+
+MAX_BLOCKERS = 8  # blockers a light may carry (the full kernel loops over a runtime count)
+SQUARE_ROUNDNESS = 1e-6  # below this the classic square-case formula is used
+LOG2E = 1.0 / math.log(2.0)
+
+# floors and ceilings that keep every intermediate finite, per precision
+LIMITS = {
+    "fp32": dict(tiny=2.0**-60, eps=2.0**-60, big=2.0**60),
+    "fp24": dict(tiny=2.0**-60, eps=2.0**-60, big=2.0**60),
+    "fp16": dict(tiny=2.0**-14, eps=2.0**-14, big=2.0**15),
+}
+
+
+# --------------------------------------------------------------------------------------------------
+# feature sets
+# --------------------------------------------------------------------------------------------------
+
+ON, OFF, RUNTIME = "on", "off", "runtime"
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a light's shading code contains. ``full=True`` compiles everything, switched at run time."""
+
+    omni: bool = False
+    parallel: bool = False
+    rounded: bool = True
+    shear: bool = False
+    falloff: bool = False
+    beam: bool = False
+    cookie: bool = False
+    noise: bool = False
+    shadow: str = "none"  # "none", "nearest", "bilinear"
+    blockers: tuple = ()  # one entry per blocker: True if rounded
+    precision: str = "fp32"
+    rounding: str = "nearest"
+    full: bool = False
+
+    def key(self) -> tuple:
+        return tuple(sorted(self.__dict__.items()))
+
+    @property
+    def blocker_shape(self) -> str:
+        if all(self.blockers):
+            return "rounded"
+        return "square" if not any(self.blockers) else "mixed"
+
+    @property
+    def occlusion(self) -> bool:
+        return self.full or self.shadow != "none" or len(self.blockers) > 0
+
+    def describe(self) -> str:
+        if self.full:
+            return f"full/{self.precision}"
+        parts = ["omni" if self.omni else ("spot-parallel" if self.parallel else "spot")]
+        if not self.omni:
+            parts.append("rounded" if self.rounded else "square")
+        for name in ("shear", "falloff", "beam", "cookie", "noise"):
+            if getattr(self, name):
+                parts.append(name)
+        if self.shadow != "none":
+            parts.append(f"shadow-{self.shadow}")
+        if self.blockers:
+            parts.append(f"blockers{len(self.blockers)}")
+        parts.append(self.precision + ("" if self.rounding == "nearest" or self.precision == "fp32" else "-trunc"))
+        return "+".join(parts)
+
+
+def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "nearest",
+                shadow: bool = True, full: bool = False) -> Features:
+    """The smallest feature set that renders ``light`` exactly as the full kernel would."""
+    if full:
+        return Features(full=True, precision=precision, rounding=rounding,
+                        shadow="bilinear", blockers=(True,) * MAX_BLOCKERS)
+    spot = light.type == "spot"
+    return Features(
+        omni=not spot,
+        parallel=spot and light.parallelrays,
+        rounded=spot and light.roundness >= SQUARE_ROUNDNESS,
+        shear=spot and (light.shearx != 0.0 or light.sheary != 0.0),
+        falloff=light.falloff != 0.0,
+        beam=spot and not light.parallelrays and light.beamdistribution > 0.0,
+        cookie=spot and light.cookie is not None,
+        noise=light.noiseamp > 0.0,
+        shadow=(light.shadow.filter if shadow and light.shadow.enabled else "none"),
+        blockers=tuple(b.roundness >= SQUARE_ROUNDNESS for b in light.blockers),
+        precision=precision,
+        rounding=rounding if precision != "fp32" else "nearest",
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# parameters passed to the kernels
+# --------------------------------------------------------------------------------------------------
+
+@wp.struct
+class BlockerParams:
+    rot: wp.mat33  # light space -> blocker space (a per-vertex transform: fp32)
+    org: wp.vec3
+    src: wp.vec3  # the light's origin in blocker space (radial rays)
+    inv_axes: wp.vec4  # 1/a, 1/b, 1/A, 1/B
+    sq: wp.vec4  # square case: x/(A-a) - a/(A-a), y/(B-b) - b/(B-b)
+    expo: wp.vec2  # n = 2/roundness, 1/n
+    rounded: int
+
+
+@wp.struct
+class LightParams:
+    # run-time switches, read only by the full kernel
+    omni: int
+    parallel: int
+    rounded: int
+    noise_on: int
+    shadow_on: int
+    shadow_nearest: int
+    nblockers: int
+    cookie_wrap: int
+    # shader constants (rounded to the shader precision)
+    win: wp.vec4  # depth window: (1/(e1-e0), -e0/(e1-e0)) for cuton and cutoff
+    shear: wp.vec2
+    tiny: float
+    eps: float
+    inv_axes: wp.vec4
+    sq: wp.vec4
+    expo: wp.vec2
+    fall_far: wp.vec2  # far = ex2(l * x + y), l = log2(r^2)
+    fall_near: wp.vec4  # near = ex2(ex2(l * x + y) * z + w)
+    fall_split: float  # l >= fall_split: far branch
+    beam: float
+    color: wp.vec3  # intensity * color
+    shadowcolor: wp.vec3  # intensity * shadowcolor
+    noise_mad: wp.vec2  # amp, 0.5 - 0.5 amp
+    shadow_ref: wp.vec2  # reference depth = d * x + y (bias folded in)
+    # interpolator-side constants (texture coordinates, transforms): fp32
+    cookie_scale: wp.vec2
+    noise_scale: float
+    noise_offset: wp.vec2
+    sm_map: wp.vec4  # shadow-map coordinates u = x * Qx + y, v = z * Qy + w
+    sm_res: int
+    cookie: wp.array2d(dtype=wp.vec3)
+    noise: wp.array2d(dtype=float)
+    shadow: wp.array3d(dtype=float)
+    blockers: wp.array(dtype=BlockerParams)
+
+
+def _smooth_coeffs(e0: float, e1: float, big: float) -> tuple[float, float]:
+    """(inv, c) with smoothstep's t = sat(x * inv + c); equal edges give a step through a huge inv."""
+    w = e1 - e0
+    inv = 1.0 / w if w > 1.0 / big else big
+    return inv, -e0 * inv
+
+
+def _superellipse_constants(a, b, A, B, roundness, big):
+    inv_axes = (1.0 / max(a, 1.0 / big), 1.0 / max(b, 1.0 / big), 1.0 / A, 1.0 / B)
+    sx = _smooth_coeffs(a, A, big)
+    sy = _smooth_coeffs(b, B, big)
+    n = 2.0 / roundness if roundness >= SQUARE_ROUNDNESS else 2.0 / SQUARE_ROUNDNESS
+    return inv_axes, (sx[0], sx[1], sy[0], sy[1]), (n, 1.0 / n)
+
+
+def _falloff_constants(light: Uberlight, big: float):
+    """Constants of the distance falloff in log2 form (see module docstring)."""
+    f = light.falloff
+    fd = light.falloffdist
+    log2fd = math.log2(fd) if fd > 0 else -math.log2(big)
+    far = (-0.5 * f, f * log2fd)
+    M = light.maxintensity / light.intensity if light.intensity > 0 else 1.0
+    M = max(M, 1.0)
+    s = math.log(1.0 / M)
+    if f == 0.0 or abs(s) < 1e-6:
+        near = (0.0, 0.0, 0.0, 0.0)  # the limit M -> 1: a constant 1 inside falloffdist
+    else:
+        beta = -f / s
+        near = (0.5 * beta, -beta * log2fd, s * LOG2E, math.log2(M))
+    return far, near, 2.0 * log2fd
+
+
+@dataclass
+class LightConstants:
+    """Host-side precompute of one light for one frame, in float64 before rounding."""
+
+    values: dict  # shader constants by LightParams field name
+    interp: dict  # interpolator-side constants (fp32)
+    textures: dict  # numpy textures: cookie (H, W, 3), noise (H, W), shadow (F, R, R)
+    blockers: list  # dicts per blocker
+    features: Features
+
+
+def light_constants(light: Uberlight, features: Features, shadow_map=None) -> LightConstants:
+    lim = LIMITS[features.precision]
+    big = lim["big"]
+    spot = light.type == "spot"
+    e0n, e1n = light.depth_range[0], max(light.cuton, 0.0)
+    win_n = _smooth_coeffs(e0n, max(e1n, e0n), big)
+    win_f = _smooth_coeffs(light.cutoff, light.cutoff + light.faredge, big)
+    inv_axes, sq, expo = _superellipse_constants(light.width, light.height, light.outer_width,
+                                                 light.outer_height, light.roundness, big)
+    far, near, split = _falloff_constants(light, big)
+    amp = light.noiseamp
+    color = np.asarray(light.color) * light.intensity
+    shadowcolor = np.asarray(light.shadowcolor) * light.intensity
+    bias = light.shadow.bias
+    values = dict(
+        win=(win_n[0], win_n[1], win_f[0], win_f[1]),
+        shear=(light.shearx, light.sheary) if spot else (0.0, 0.0),
+        tiny=lim["tiny"], eps=lim["eps"],
+        inv_axes=inv_axes, sq=sq, expo=expo,
+        fall_far=far, fall_near=near, fall_split=split,
+        beam=light.beamdistribution if spot else 0.0,
+        color=tuple(color), shadowcolor=tuple(shadowcolor),
+        noise_mad=(amp, 0.5 - 0.5 * amp),
+        shadow_ref=(1.0, -bias),
+    )
+    if shadow_map is not None:
+        values["shadow_ref"] = (1.0 - shadow_map.slope, -bias - shadow_map.offset)
+    A, B = light.outer_width, light.outer_height
+    scale = light.noisefreq / NOISE_PERIOD
+    off = np.asarray(light.noiseoffset)
+    interp = dict(
+        cookie_scale=(0.5 / A, 0.5 / B),
+        noise_scale=scale,
+        noise_offset=(scale * off[0], scale * off[1]),
+        sm_map=shadow_map.mapping if shadow_map is not None else (0.0, 0.0, 0.0, 0.0),
+        sm_res=shadow_map.resolution if shadow_map is not None else 1,
+    )
+    cookie = _cookie_texture(light) if light.cookie is not None else np.ones((1, 1, 3), np.float32)
+    textures = dict(
+        cookie=cookie,
+        noise=_NOISE() if light.noiseamp > 0 or features.full else np.full((1, 1), 0.5, np.float32),
+        shadow=(shadow_map.device_depth if shadow_map.depth is None else shadow_map.depth)
+        if shadow_map is not None else np.full((1, 1, 1), 3.0e38, np.float32),
+    )
+    blockers = []
+    for blk in light.blockers:
+        m = np.linalg.inv(blk.to_world) @ light.to_world  # light space -> blocker space
+        b_inv, b_sq, b_expo = _superellipse_constants(blk.width, blk.height, blk.width + blk.wedge,
+                                                      blk.height + blk.hedge, blk.roundness, big)
+        blockers.append(dict(rot=m[:3, :3], org=m[:3, 3], src=m[:3, 3], inv_axes=b_inv, sq=b_sq, expo=b_expo,
+                             rounded=int(blk.roundness >= SQUARE_ROUNDNESS)))
+    return LightConstants(values=values, interp=interp, textures=textures, blockers=blockers, features=features)
+
+
+_NOISE_CACHE: list = []
+
+
+def _NOISE() -> np.ndarray:
+    if not _NOISE_CACHE:
+        _NOISE_CACHE.append(noise_texture())
+    return _NOISE_CACHE[0]
+
+
+_COOKIE_CACHE: dict = {}
+
+
+def _cookie_texture(light: Uberlight) -> np.ndarray:
+    if isinstance(light.cookie, np.ndarray):
+        return light.cookie
+    path = light.cookie
+    if path not in _COOKIE_CACHE:
+        _COOKIE_CACHE[path] = load_cookie(path)
+    return _COOKIE_CACHE[path]
+
+
+def _rounded_values(values: dict, precision: str, rounding: str) -> dict:
+    out = {}
+    for k, v in values.items():
+        r = round_to(np.asarray(v, dtype=np.float64), precision, rounding)
+        out[k] = tuple(float(x) for x in np.atleast_1d(r)) if np.ndim(v) else float(r)
+    return out
+
+
+def shader_constants(lc: LightConstants) -> dict:
+    """The shader constants as the constant registers hold them (rounded to the shader precision)."""
+    f = lc.features
+    return _rounded_values(lc.values, f.precision, f.rounding)
+
+
+def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
+    f = lc.features
+    p = LightParams()
+    spot = light.type == "spot"
+    p.omni = int(not spot)
+    p.parallel = int(spot and light.parallelrays)
+    p.rounded = int(light.roundness >= SQUARE_ROUNDNESS)
+    p.noise_on = int(light.noiseamp > 0.0)
+    p.shadow_on = int(lc.interp["sm_res"] > 1)
+    p.shadow_nearest = int(light.shadow.filter == "nearest")
+    p.nblockers = len(lc.blockers)
+    p.cookie_wrap = int(light.cookiewrap == "wrap")
+    for k, v in shader_constants(lc).items():
+        setattr(p, k, _wp_value(v))
+    for k, v in lc.interp.items():
+        if isinstance(v, int):
+            setattr(p, k, v)
+        else:
+            setattr(p, k, _wp_value(tuple(float(x) for x in np.float32(v)) if np.ndim(v) else float(np.float32(v))))
+    tex = lc.textures
+    p.cookie = wp.array(tex["cookie"], dtype=wp.vec3, device=device)
+    p.noise = wp.array(tex["noise"], dtype=float, device=device)
+    sm = tex["shadow"]
+    p.shadow = sm if isinstance(sm, wp.array) else wp.array(sm, dtype=float, device=device)
+    rnd = lambda v: tuple(float(x) for x in round_to(np.asarray(v, np.float64), f.precision, f.rounding))  # noqa: E731
+    blk = []
+    for b in lc.blockers:
+        bp = BlockerParams()
+        bp.rot = wp.mat33(*np.asarray(b["rot"], np.float32).ravel())
+        bp.org = wp.vec3(*np.asarray(b["org"], np.float32))
+        bp.src = wp.vec3(*np.asarray(b["src"], np.float32))
+        bp.inv_axes = wp.vec4(*rnd(b["inv_axes"]))
+        bp.sq = wp.vec4(*rnd(b["sq"]))
+        bp.expo = wp.vec2(*rnd(b["expo"]))
+        bp.rounded = b["rounded"]
+        blk.append(bp)
+    if not blk:
+        blk = [BlockerParams()]
+    p.blockers = wp.array(blk, dtype=BlockerParams, device=device)
+    return p
+
+
+def _wp_value(v):
+    if isinstance(v, tuple):
+        return {2: wp.vec2, 3: wp.vec3, 4: wp.vec4}[len(v)](*v)
+    return float(v)
+
+
+# --------------------------------------------------------------------------------------------------
+# the shading function, specialized by features
+# --------------------------------------------------------------------------------------------------
+
+_FUNCS: dict = {}
+
+
+def light_function(F: Features):
+    """``light(P, lp) -> vec3``: colour x attenuation x (shadow/blocker mix) at light-space point P."""
+    key = F.key()
+    if key in _FUNCS:
+        return _FUNCS[key]
+    O = shader_ops(F.precision, F.rounding)
+    add, sub, mul, mad, rcp, rsq, pw = O.add, O.sub, O.mul, O.mad, O.rcp, O.rsq, O.pow
+    ex2, lg2, mn, mx, sat, cmp, lrp, frc, dp3 = O.ex2, O.lg2, O.mn, O.mx, O.sat, O.cmp, O.lrp, O.frc, O.dp3
+    R, r3, mul3, scl3, lrp3 = O.round, O.r3, O.mul3, O.scl3, O.lrp3
+    full = F.full
+    nblk = len(F.blockers)
+    blk_rounded = {"rounded": 1, "square": 0, "mixed": -1}[F.blocker_shape]
+
+    @wp.func
+    def smooth(t: float):
+        # t in [0, 1] already saturated: t^2 (3 - 2t)
+        return mul(mul(t, t), mad(t, -2.0, 3.0))
+
+    @wp.func
+    def clip_rounded(x: float, y: float, inv_axes: wp.vec4, expo: wp.vec2, tiny: float, eps: float):
+        ui = mul(x, inv_axes[0])
+        vi = mul(y, inv_axes[1])
+        uo = mul(x, inv_axes[2])
+        vo = mul(y, inv_axes[3])
+        mi = mx(mx(ui, vi), tiny)
+        mo = mx(mx(uo, vo), tiny)
+        wi = mul(mn(ui, vi), rcp(mi))
+        wo = mul(mn(uo, vo), rcp(mo))
+        rho_i = mul(mi, pw(add(pw(wi, expo[0]), 1.0), expo[1]))
+        rho_o = mul(mo, pw(add(pw(wo, expo[0]), 1.0), expo[1]))
+        num = mul(rho_o, sub(rho_i, 1.0))
+        den = mx(sub(rho_i, rho_o), eps)
+        return smooth(sat(mul(num, rcp(den))))
+
+    @wp.func
+    def keep_square(x: float, y: float, sq: wp.vec4):
+        # 1 - clip of the square case: (1 - smoothstep(a, A, x)) (1 - smoothstep(b, B, y))
+        sx = smooth(sat(mad(x, sq[0], sq[1])))
+        sy = smooth(sat(mad(y, sq[2], sq[3])))
+        return mul(sub(1.0, sx), sub(1.0, sy))
+
+    @wp.func
+    def shadow_tap(lp: LightParams, face: int, i: int, j: int, dref: float):
+        n = lp.sm_res
+        st = R(lp.shadow[face, wp.clamp(j, 0, n - 1), wp.clamp(i, 0, n - 1)])
+        return cmp(sub(st, dref), 1.0, 0.0)
+
+    @wp.func
+    def shadow_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int, nearest: int):
+        # texture coordinates come from the interpolators (fp32); compare and filter in the shader
+        face = int(0)
+        u = float(0.0)
+        v = float(0.0)
+        if omni != 0:
+            ax = wp.abs(P[0])
+            ay = wp.abs(P[1])
+            az = wp.abs(P[2])
+            sc = float(0.0)
+            tc = float(0.0)
+            ma = float(1.0)
+            if ax >= ay and ax >= az:
+                ma = ax
+                if P[0] >= 0.0:
+                    face = 0
+                    sc = -P[2]
+                else:
+                    face = 1
+                    sc = P[2]
+                tc = -P[1]
+            elif ay >= az:
+                ma = ay
+                sc = P[0]
+                if P[1] >= 0.0:
+                    face = 2
+                    tc = P[2]
+                else:
+                    face = 3
+                    tc = -P[2]
+            else:
+                ma = az
+                tc = -P[1]
+                if P[2] >= 0.0:
+                    face = 4
+                    sc = P[0]
+                else:
+                    face = 5
+                    sc = -P[0]
+            ima = 0.5 / wp.max(ma, 1.0e-30)
+            u = sc * ima + 0.5
+            v = tc * ima + 0.5
+        else:
+            qx = P[0]
+            qy = P[1]
+            if parallel != 0:
+                qx = P[0] - lp.shear[0] * P[2]
+                qy = P[1] - lp.shear[1] * P[2]
+            else:
+                iz = 1.0 / wp.max(P[2], 1.0e-30)
+                qx = P[0] * iz
+                qy = P[1] * iz
+            u = lp.sm_map[0] * qx + lp.sm_map[1]
+            v = lp.sm_map[2] * qy + lp.sm_map[3]
+        n = float(lp.sm_res)
+        x = wp.clamp(u, -2.0, 3.0) * n - 0.5
+        y = wp.clamp(v, -2.0, 3.0) * n - 0.5
+        x0 = wp.floor(x)
+        y0 = wp.floor(y)
+        fx = frc(x)
+        fy = frc(y)
+        if nearest != 0:
+            fx = cmp(sub(fx, 0.5), 1.0, 0.0)
+            fy = cmp(sub(fy, 0.5), 1.0, 0.0)
+        dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
+        i = int(x0)
+        j = int(y0)
+        l00 = shadow_tap(lp, face, i, j, dref)
+        l10 = shadow_tap(lp, face, i + 1, j, dref)
+        l01 = shadow_tap(lp, face, i, j + 1, dref)
+        l11 = shadow_tap(lp, face, i + 1, j + 1, dref)
+        top = lrp(fx, l10, l00)
+        bot = lrp(fx, l11, l01)
+        return lrp(fy, bot, top)
+
+    @wp.func
+    def shadow_nearest_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int):
+        # one texldp: the nearest texel is the one the bilinear footprint's snapped weights pick
+        return shadow_lookup(lp, P, d, omni, parallel, 1)
+
+    @wp.func
+    def blocker_factor(b: BlockerParams, P: wp.vec3, lp: LightParams, parallel: int, rounded: int):
+        pb1 = b.rot * P + b.org
+        pb2 = b.src
+        if parallel != 0:
+            pb2 = b.rot * wp.vec3(P[0], P[1], 0.0) + b.org
+        z1 = pb1[2]
+        z2 = pb2[2]
+        vx = sub(pb1[0], pb2[0])
+        vy = sub(pb1[1], pb2[1])
+        vz = sub(z1, z2)
+        vz = cmp(sub(wp.abs(vz), lp.tiny), vz, lp.tiny)
+        k = mul(z1, rcp(vz))
+        px = wp.abs(mad(-vx, k, pb1[0]))
+        py = wp.abs(mad(-vy, k, pb1[1]))
+        c = float(0.0)
+        if rounded != 0:
+            c = clip_rounded(px, py, b.inv_axes, b.expo, lp.tiny, lp.eps)
+        else:
+            c = sub(1.0, keep_square(px, py, b.sq))
+        return cmp(mul(z1, z2), 1.0, c)
+
+    @wp.func
+    def light(P: wp.vec3, lp: LightParams):
+        omni = int(wp.static(1 if F.omni else 0))
+        parallel = int(wp.static(1 if F.parallel else 0))
+        if wp.static(full):
+            omni = lp.omni
+            parallel = lp.parallel
+        spot = 1 - omni
+        need_r2 = wp.static(full or F.omni or F.falloff or F.beam)
+        r2 = float(1.0)
+        if wp.static(need_r2):
+            r2 = mx(dp3(P, P), lp.tiny)
+        z = mx(P[2], lp.tiny)
+
+        # 1. depth window (both smoothsteps at once in the listing)
+        d = P[2]
+        if wp.static(full or F.omni):
+            if omni != 0:
+                d = mul(r2, rsq(r2))
+        tn = smooth(sat(mad(d, lp.win[0], lp.win[1])))
+        tf = smooth(sat(mad(d, lp.win[2], lp.win[3])))
+        atten = mad(-tn, tf, tn)
+
+        # 2. distance falloff, in log2 form
+        if wp.static(full or F.falloff):
+            l = float(0.0)
+            if wp.static(full or F.parallel):
+                if parallel != 0:
+                    l = lg2(mul(z, z))
+                else:
+                    l = lg2(r2)
+            else:
+                l = lg2(r2)
+            far = ex2(mad(l, lp.fall_far[0], lp.fall_far[1]))
+            near = ex2(mad(ex2(mad(l, lp.fall_near[0], lp.fall_near[1])), lp.fall_near[2], lp.fall_near[3]))
+            atten = mul(atten, cmp(sub(l, lp.fall_split), far, near))
+
+        # 3. beam distribution
+        if wp.static(full or F.beam):
+            if spot != 0 and parallel == 0:
+                atten = mul(atten, pw(mul(z, rsq(r2)), lp.beam))
+
+        # 4-5. cross-section
+        if wp.static(full or not F.omni):
+            if spot != 0:
+                qx = P[0]
+                qy = P[1]
+                if parallel != 0:
+                    if wp.static(full or F.shear):
+                        qx = mad(P[2], -lp.shear[0], P[0])
+                        qy = mad(P[2], -lp.shear[1], P[1])
+                else:
+                    iz = rcp(z)
+                    if wp.static(full or F.shear):
+                        qx = mad(P[0], iz, -lp.shear[0])
+                        qy = mad(P[1], iz, -lp.shear[1])
+                    else:
+                        qx = mul(P[0], iz)
+                        qy = mul(P[1], iz)
+                x = wp.abs(qx)
+                y = wp.abs(qy)
+                if wp.static(full):
+                    keep_r = sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.tiny, lp.eps))
+                    keep_s = keep_square(x, y, lp.sq)
+                    atten = mul(atten, wp.where(lp.rounded != 0, keep_r, keep_s))
+                elif wp.static(F.rounded):
+                    atten = mul(atten, sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.tiny, lp.eps)))
+                else:
+                    atten = mul(atten, keep_square(x, y, lp.sq))
+
+        # 6. cookie (projective texture: coordinates from the interpolators)
+        lcol = lp.color
+        if wp.static(full or F.cookie):
+            if spot != 0:
+                cs = P[0] * lp.cookie_scale[0]
+                ct = P[1] * lp.cookie_scale[1]
+                if parallel == 0:
+                    izt = 1.0 / wp.max(P[2], 1.0e-30)
+                    cs = cs * izt
+                    ct = ct * izt
+                slide = r3(sample_rgb(lp.cookie, 0.5 + cs, 0.5 - ct, lp.cookie_wrap))
+                lcol = mul3(lcol, slide)
+
+        # 7. noise (z zeroed: projected along the light's axis)
+        if wp.static(full or F.noise):
+            nu = P[0] * lp.noise_scale + lp.noise_offset[0]
+            nv = P[1] * lp.noise_scale + lp.noise_offset[1]
+            nval = R(sample_scalar(lp.noise, nu, nv, 1))
+            nf = smooth(sat(mad(nval, lp.noise_mad[0], lp.noise_mad[1])))
+            if wp.static(full):
+                nf = wp.where(lp.noise_on != 0, nf, 1.0)
+            atten = mul(atten, nf)
+
+        # 8. shadows and blockers -> unoccluded fraction
+        if wp.static(F.occlusion):
+            unocc = float(1.0)
+            if wp.static(full):
+                if lp.shadow_on != 0:
+                    unocc = shadow_lookup(lp, P, d, omni, parallel, lp.shadow_nearest)
+                for bi in range(lp.nblockers):
+                    b = lp.blockers[bi]
+                    unocc = mul(unocc, blocker_factor(b, P, lp, parallel, b.rounded))
+            else:
+                if wp.static(F.shadow == "bilinear"):
+                    unocc = shadow_lookup(lp, P, d, omni, parallel, 0)
+                if wp.static(F.shadow == "nearest"):
+                    unocc = shadow_nearest_lookup(lp, P, d, omni, parallel)
+                for bi in range(wp.static(nblk)):
+                    b = lp.blockers[bi]
+                    shape = int(wp.static(blk_rounded))
+                    if wp.static(blk_rounded < 0):
+                        shape = b.rounded
+                    unocc = mul(unocc, blocker_factor(b, P, lp, parallel, shape))
+            lcol = lrp3(unocc, lcol, lp.shadowcolor)
+
+        # 9. intensity (folded into the colours on the host) x attenuation
+        return scl3(lcol, atten)
+
+    _FUNCS[key] = light
+    return light
+
+
+# --------------------------------------------------------------------------------------------------
+# evaluate(): the render kernels' light model on arbitrary light-space points
+# --------------------------------------------------------------------------------------------------
+
+_EVAL_KERNELS: dict = {}
+
+
+def _eval_kernel(F: Features):
+    key = F.key()
+    if key not in _EVAL_KERNELS:
+        light = light_function(F)
+
+        @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": False})
+        def eval_light(points: wp.array(dtype=wp.vec3), lp: LightParams, out: wp.array(dtype=wp.vec3)):
+            i = wp.tid()
+            out[i] = light(points[i], lp)
+
+        _EVAL_KERNELS[key] = eval_light
+    return _EVAL_KERNELS[key]
+
+
+def evaluate(light: Uberlight, points, precision: str = "fp32", rounding: str = "nearest",
+             device: str = "cpu", full: bool = False) -> np.ndarray:
+    """Light colour x attenuation at (N, 3) light-space points, as the render kernels compute it.
+
+    No shadow map is involved (blockers, cookie and noise are). ``full=True`` runs the kernel with
+    every feature compiled in and switched at run time instead of the specialized one.
+    """
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 3))
+    F = features_of(light, precision, rounding, shadow=False, full=full)
+    lc = light_constants(light, F)
+    params = to_params(light, lc, device)
+    params.shadow_on = 0
+    pa = wp.array(pts, dtype=wp.vec3, device=device)
+    out = wp.empty(len(pts), dtype=wp.vec3, device=device)
+    wp.launch(_eval_kernel(F), dim=len(pts), inputs=[pa, params, out], device=device)
+    return out.numpy().astype(np.float32)
