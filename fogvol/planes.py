@@ -102,22 +102,60 @@ def footprint(light: Uberlight, cam: Camera) -> LightFootprint:
 
 @dataclass
 class PlaneSet:
-    """N planes at view depths z_k = start + (k + j) * spacing, k = 0..N-1, j in [0, 1)."""
+    """N slabs [bounds[k], bounds[k+1]] in view depth; plane k samples bounds[k] + j (bounds[k+1] - bounds[k]).
 
-    start: float
-    spacing: float
-    count: int
+    ``uniform``: equal slabs (Dobashi). ``equiangular``: slabs equal in the angle subtended at the
+    light's view depth ``focus`` over a lateral scale ``scale`` (z = focus + scale tan(theta)), so
+    the planes crowd where a radial light's in-scatter peaks (Kulla & Fajardo's equiangular
+    sampling, applied to whole planes); as scale grows it tends to uniform.
+    """
+
+    bounds: np.ndarray
+    kind: str = "uniform"
+    focus: float = 0.0
+    scale: float = 0.0
+
+    @property
+    def count(self) -> int:
+        return len(self.bounds) - 1
+
+    @property
+    def start(self) -> float:
+        return float(self.bounds[0])
+
+    @property
+    def spacing(self) -> float:
+        return float(self.bounds[-1] - self.bounds[0]) / self.count
 
     def depths(self, jitter: float = 0.5) -> np.ndarray:
-        return self.start + (np.arange(self.count) + jitter) * self.spacing
+        b = self.bounds
+        return b[:-1] + jitter * (b[1:] - b[:-1])
 
 
-def place_planes(fp: LightFootprint, count: int, max_visible_depth: float) -> PlaneSet | None:
+PLACEMENTS = ("auto", "uniform", "equiangular")
+
+
+def placement_for(light: Uberlight, placement: str) -> str:
+    if placement != "auto":
+        return placement
+    # measured against the reference (tests/test_reference.py): an omni light's in-scatter peaks
+    # sharply at the light, a spot's is spread along its beam, where equal slabs do better
+    return "equiangular" if light.type == "omni" else "uniform"
+
+
+def place_planes(fp: LightFootprint, count: int, max_visible_depth: float, kind: str = "uniform",
+                 focus: float = 0.0) -> PlaneSet | None:
     z0 = fp.z_near
     z1 = min(fp.z_far, max_visible_depth)
     if not fp.visible or not z1 > z0:
         return None
-    return PlaneSet(start=z0, spacing=(z1 - z0) / count, count=count)
+    if kind == "equiangular":
+        scale = 0.1 * (z1 - z0)
+        t0, t1 = np.arctan((z0 - focus) / scale), np.arctan((z1 - focus) / scale)
+        bounds = focus + scale * np.tan(np.linspace(t0, t1, count + 1))
+        bounds[0], bounds[-1] = z0, z1
+        return PlaneSet(bounds=bounds, kind=kind, focus=focus, scale=scale)
+    return PlaneSet(bounds=np.linspace(z0, z1, count + 1))
 
 
 def interleaved_offset(px, py):

@@ -81,11 +81,25 @@ class LightFrame:
 
 
 @wp.func
-def slab_weight(x: float, ds: float):
-    # ds (1 - exp(-x)) / x with x = sigma_t ds: finite as x -> 0 and as x -> inf
+def slab_weight(x: float, ds: float, T: float):
+    # ds (1 - exp(-x)) / x with x = sigma_t ds, T = exp(-x): finite as x -> 0 and as x -> inf
     if x < 1.0e-4:
         return ds * (1.0 - 0.5 * x + x * x / 6.0)
-    return ds * (1.0 - wp.exp(-x)) / x
+    return ds * (1.0 - T) / x
+
+
+@wp.func
+def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
+    # smallest k in [0, n] whose plane sample bounds[k] + j (bounds[k+1] - bounds[k]) is >= x
+    lo = int(0)
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if bounds[mid] + j * (bounds[mid + 1] - bounds[mid]) < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @wp.func
@@ -163,8 +177,8 @@ def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, out: wp.array(dty
 _RENDER_KERNELS: dict = {}
 
 
-def render_kernel(F: Features, hg: bool, stats: bool):
-    key = (F.key(), hg, stats)
+def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
+    key = (F.key(), hg, stats, equi)
     if key in _RENDER_KERNELS:
         return _RENDER_KERNELS[key]
     light = light_function(F)
@@ -197,7 +211,7 @@ def render_kernel(F: Features, hg: bool, stats: bool):
                     normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
-                    counts: wp.array(dtype=int)):
+                    counts: wp.array(dtype=int), bounds: wp.array(dtype=float)):
         ty_, tx_ = wp.tid()
         px = tx_ + fr.x0
         py = ty_ + fr.y0
@@ -227,16 +241,26 @@ def render_kernel(F: Features, hg: bool, stats: bool):
         j = float(0.5)
         if fr.jitter != 0:
             j = interleaved(px, py)
-        inv = 1.0 / fr.spacing
-        last = fr.count - 1
-        k_lo = wp.max(int(wp.ceil((s0 - fr.start) * inv - j)), 0)
-        k_ras = wp.min(int(wp.floor((s1 - fr.start) * inv - j)), last)
+        nk = fr.count
         cut = s_surf < s1
-        k_hi = k_ras
-        if cut:
-            k_hi = wp.min(int(wp.floor((s_surf - fr.start) * inv - j)), last)
-            if fr.start + (float(k_hi) + j) * fr.spacing >= s_surf:
-                k_hi = k_hi - 1
+        k_lo = int(0)
+        k_ras = int(0)
+        k_hi = int(0)
+        if wp.static(equi):
+            k_lo = lower_bound(bounds, j, s0, nk)
+            k_ras = lower_bound(bounds, j, s1, nk) - 1
+            k_hi = k_ras
+            if cut:
+                k_hi = lower_bound(bounds, j, s_surf, nk) - 1
+        else:
+            inv = 1.0 / fr.spacing
+            k_lo = wp.max(int(wp.ceil((s0 - fr.start) * inv - j)), 0)
+            k_ras = wp.min(int(wp.floor((s1 - fr.start) * inv - j)), nk - 1)
+            k_hi = k_ras
+            if cut:
+                k_hi = wp.min(int(wp.floor((s_surf - fr.start) * inv - j)), nk - 1)
+                if bounds[k_hi] + j * (bounds[k_hi + 1] - bounds[k_hi]) >= s_surf:
+                    k_hi = k_hi - 1
         if k_ras >= k_lo:
             fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
             if wp.static(stats):
@@ -245,26 +269,30 @@ def render_kernel(F: Features, hg: bool, stats: bool):
         if k_hi >= k_lo:
             shaded[py, px] = shaded[py, px] + float(k_hi - k_lo + 1)
             if wp.static(stats):
-                wp.atomic_add(counts, fr.count + 1 + k_lo, 1)
-                wp.atomic_add(counts, fr.count + 1 + k_hi + 1, -1)
-            ds = fr.spacing * lr
-            x = fr.sigma_t * ds
-            T = wp.exp(-x)
-            w = slab_weight(x, ds)
-            w_last = w
-            if cut:
-                ds_last = (s_surf - (fr.start + float(k_hi) * fr.spacing)) * lr
-                w_last = slab_weight(fr.sigma_t * ds_last, ds_last)
+                wp.atomic_add(counts, nk + 1 + k_lo, 1)
+                wp.atomic_add(counts, nk + 1 + k_hi + 1, -1)
+            # uniform slabs share one transmittance and weight; the last may end at the surface
+            ds_u = fr.spacing * lr
+            T_u = wp.exp(-fr.sigma_t * ds_u)
+            w_u = slab_weight(fr.sigma_t * ds_u, ds_u, T_u)
             C = wp.vec3(0.0)
-            wk = w_last
             for kk in range(k_hi - k_lo + 1):
                 k = k_hi - kk
-                s = fr.start + (float(k) + j) * fr.spacing
+                b0 = bounds[k]
+                b1 = bounds[k + 1]
+                T = T_u
+                w = w_u
+                if wp.static(equi) or (kk == 0 and cut):
+                    ds = (b1 - b0) * lr
+                    if kk == 0 and cut:
+                        ds = (s_surf - b0) * lr
+                    T = wp.exp(-fr.sigma_t * ds)
+                    w = slab_weight(fr.sigma_t * ds, ds, T)
+                s = b0 + j * (b1 - b0)
                 P = fr.origin + s * dl
                 S = in_scatter(light(P, lp), P, dir_u, fr, parallel)
-                C = S * wk + C * T
-                wk = w
-            C = C * wp.exp(-fr.sigma_t * lr * (fr.start + float(k_lo) * fr.spacing))
+                C = S * w + C * T
+            C = C * wp.exp(-fr.sigma_t * lr * bounds[k_lo])
             fog[py, px] = fog[py, px] + C
 
         # ---- the surface this pixel sees, if it lies in the light volume
@@ -299,8 +327,8 @@ def render_kernel(F: Features, hg: bool, stats: bool):
 class LightStats:
     features: str
     planes: int
-    plane_start: float
-    plane_spacing: float
+    placement: str
+    plane_bounds: np.ndarray
     rect: tuple
     fragments_rasterized: int
     fragments_shaded: int
@@ -424,7 +452,8 @@ class Renderer:
 
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
-               jitter: bool | None = None, stats: bool = False, full: bool = False) -> RenderResult:
+               jitter: bool | None = None, placement: str | None = None, stats: bool = False,
+               full: bool = False) -> RenderResult:
         """Render one frame. ``stats`` adds per-plane fragment counters (a kernel variant);
         ``full`` forces every light through the kernel with all features compiled in."""
         t0 = time.perf_counter()
@@ -434,6 +463,7 @@ class Renderer:
         precision = rs.precision if precision is None else precision
         rounding = rs.rounding if rounding is None else rounding
         jitter = rs.jitter if jitter is None else jitter
+        placement = rs.placement if placement is None else placement
         cam = sc.camera
         W, H = cam.width, cam.height
         dev = self.device
@@ -457,27 +487,30 @@ class Renderer:
             x0, y0, x1, y1 = fp.rect
             far = wp.zeros(1, dtype=float, device=dev)
             wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, far], device=dev)
-            ps = PL.place_planes(fp, planes, float(far.numpy()[0]))
+            kind = PL.placement_for(light, placement)
+            focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
+            ps = PL.place_planes(fp, planes, float(far.numpy()[0]), kind, focus)
             if ps is None:
                 continue
             F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
             sm = build_shadow_map(light, self.mesh, dev) if self.has_mesh and light.shadow.enabled else None
             lp = to_params(light, light_constants(light, F, sm), dev)
             fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
-            kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats)
+            kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
             counts = wp.zeros(2 * planes + 2 if stats else 1, dtype=int, device=dev)
+            bounds = wp.array(ps.bounds.astype(np.float32), dtype=float, device=dev)
 
-            def inputs(ox, oy, fr=fr, lp=lp, counts=counts):
+            def inputs(ox, oy, fr=fr, lp=lp, counts=counts, bounds=bounds):
                 tile = LightFrame()
                 for name in LightFrame.vars:
                     setattr(tile, name, getattr(fr, name))
                 tile.x0, tile.y0 = ox, oy
-                return [view, tile, lp, depth, normal, albedo, fog, surf, fill, shaded, counts]
+                return [view, tile, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds]
 
             before = self._rect_totals(fill, shaded, fp.rect, totals)
             self._launch_tiled(kernel, fp.rect, inputs)
             after = self._rect_totals(fill, shaded, fp.rect, totals)
-            st = LightStats(features=F.describe(), planes=planes, plane_start=ps.start, plane_spacing=ps.spacing,
+            st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect, fragments_rasterized=int(round(after[0] - before[0])),
                             fragments_shaded=int(round(after[1] - before[1])))
             if stats:

@@ -227,6 +227,7 @@ class RenderSettings:
     precision: str = "fp32"  # "fp32", "fp24" (s16e7, the R3x0 pixel pipe) or "fp16"
     rounding: str = "nearest"  # fp24/fp16 rounding: "nearest" (ties to even) or "truncate"
     jitter: bool = False  # per-pixel interleaved plane offsets (trades banding for fine noise)
+    placement: str = "auto"  # "uniform", "equiangular" (planes crowd at the light) or "auto" (per light)
     background: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
@@ -234,6 +235,7 @@ class RenderSettings:
         self.precision = F.choice("precision", self.precision, ("fp32", "fp24", "fp16"))
         self.rounding = F.choice("rounding", self.rounding, ("nearest", "truncate"))
         self.jitter = F.boolean("jitter", self.jitter)
+        self.placement = F.choice("placement", self.placement, ("auto", "uniform", "equiangular"))
         self.background = F.color("background", self.background)
 
     def replace(self, **changes) -> "RenderSettings":

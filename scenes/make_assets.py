@@ -86,10 +86,10 @@ def lantern():
     floor = slab(-10, 10, -0.1, 0, -10, 10)
     floor.export(os.path.join(OUT, "ground.stl"))
     parts = []
-    r = 0.32
-    for k in range(8):  # cage bars around the flame at y = 2
-        a = 2 * np.pi * k / 8
-        parts.append(at(upright(cylinder(radius=0.025, height=0.9, sections=12)), r * np.cos(a), 2.0, r * np.sin(a)))
+    r = 0.34
+    for k in range(6):  # cage bars around the flame at y = 2
+        a = 2 * np.pi * (k + 0.5) / 6
+        parts.append(at(upright(cylinder(radius=0.05, height=0.9, sections=16)), r * np.cos(a), 2.0, r * np.sin(a)))
     for y in (1.55, 2.45):
         ring = torus(major_radius=r, minor_radius=0.03, major_sections=40, minor_sections=8)
         ring.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
