@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .light import Uberlight
+from .planes import camera_halfspaces, clip_polygon, light_halfspaces
 from .scene import Scene
 from .textures import NOISE_PERIOD, bilinear_numpy, load_cookie, noise_texture
 
@@ -165,45 +166,58 @@ def blocker_f64(light: Uberlight, blk, P):
 # --------------------------------------------------------------------------------------------------
 
 def _ray_triangle(o, d, v0, v1, v2):
-    """Möller-Trumbore, vectorised over rays; returns t (inf where no hit)."""
+    """Möller-Trumbore, vectorised over rays d (N, 3) from o (3,) or (N, 3); t (inf where no hit)."""
     e1, e2 = v1 - v0, v2 - v0
-    p = np.cross(d, e2)
-    det = p @ e1
+    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+    px = dy * e2[2] - dz * e2[1]
+    py = dz * e2[0] - dx * e2[2]
+    pz = dx * e2[1] - dy * e2[0]
+    det = px * e1[0] + py * e1[1] + pz * e1[2]
     ok = np.abs(det) > 1e-300
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    inv = 1.0 / np.where(ok, det, 1.0)
     s = o - v0
-    u = np.einsum("ij,ij->i", s, p) * inv if s.ndim == 2 else (p @ s) * inv
-    q = np.cross(s, e1)
-    v = np.einsum("ij,ij->i", d, q) * inv if q.ndim == 2 else (d @ q) * inv
-    t = (q @ e2) * inv
+    if s.ndim == 1:  # one origin for all rays: q is one vector
+        q = np.cross(s, e1)
+        u = (s[0] * px + s[1] * py + s[2] * pz) * inv
+        v = (dx * q[0] + dy * q[1] + dz * q[2]) * inv
+        t = (e2 @ q) * inv
+    else:
+        sx, sy, sz = s[:, 0], s[:, 1], s[:, 2]
+        u = (sx * px + sy * py + sz * pz) * inv
+        qx = sy * e1[2] - sz * e1[1]
+        qy = sz * e1[0] - sx * e1[2]
+        qz = sx * e1[1] - sy * e1[0]
+        v = (dx * qx + dy * qy + dz * qz) * inv
+        t = (e2[0] * qx + e2[1] * qy + e2[2] * qz) * inv
     hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
     return np.where(hit, t, np.inf)
 
 
-def cast_grid(tris, origins, dirs, project):
+def cast_grid(tris, origins, dirs, project, frustum):
     """First hit of rays arranged on a 2-D grid.
 
-    origins, dirs: (H, W, 3); project(points (M, 3)) -> (cols, rows, valid) in grid units.
+    origins: (3,) or (H, W, 3); dirs: (H, W, 3); frustum: half-spaces (rows h . (p, 1) <= 0)
+    bounding the grid's rays; project(points (M, 3)) -> (cols, rows) in grid units for points
+    inside the frustum. Each triangle is clipped to the frustum and only the rays inside its
+    projected bounding rectangle are tested.
     Returns t (H, W) (inf where nothing is hit) and the face index (-1 where nothing is hit).
     """
     H, W = dirs.shape[:2]
     best = np.full((H, W), np.inf)
     face = np.full((H, W), -1)
     for f, tri in enumerate(tris):
-        cx, cy, valid = project(tri)
-        if not np.any(valid):
-            continue  # entirely behind the grid's projection centre: no ray of the grid reaches it
-        if np.all(valid):
-            i0 = int(max(np.floor(cx.min()) - 1, 0))
-            i1 = int(min(np.ceil(cx.max()) + 2, W))
-            j0 = int(max(np.floor(cy.min()) - 1, 0))
-            j1 = int(min(np.ceil(cy.max()) + 2, H))
-            if i1 <= i0 or j1 <= j0:
-                continue
-        else:
-            i0, i1, j0, j1 = 0, W, 0, H
+        poly = clip_polygon(tri, frustum)
+        if len(poly) < 3:
+            continue
+        cx, cy = project(poly)
+        i0 = int(max(np.floor(cx.min()) - 1, 0))
+        i1 = int(min(np.ceil(cx.max()) + 2, W))
+        j0 = int(max(np.floor(cy.min()) - 1, 0))
+        j1 = int(min(np.ceil(cy.max()) + 2, H))
+        if i1 <= i0 or j1 <= j0:
+            continue
         d = dirs[j0:j1, i0:i1].reshape(-1, 3)
-        o = origins[j0:j1, i0:i1].reshape(-1, 3)
+        o = origins if origins.ndim == 1 else origins[j0:j1, i0:i1].reshape(-1, 3)
         t = _ray_triangle(o, d, tri[0], tri[1], tri[2]).reshape(j1 - j0, i1 - i0)
         sub = best[j0:j1, i0:i1]
         better = t < sub
@@ -231,8 +245,7 @@ class ShadowMapF64:
             for f in range(6):
                 dirs = np.stack(_cube_dir(f, SC, TC), axis=-1)
                 dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-                org = np.zeros_like(dirs)
-                t, _ = cast_grid(tris, org, dirs, lambda tri, f=f: _cube_project(f, tri, res))
+                t, _ = cast_grid(tris, np.zeros(3), dirs, lambda p, f=f: _cube_project(f, p, res), _cube_frustum(f))
                 faces.append(np.where(np.isfinite(t), t, NO_HIT))
             return cls(np.array(faces), light)
         A, B = light.outer_width, light.outer_height
@@ -243,22 +256,23 @@ class ShadowMapF64:
             dl = np.array([light.shearx, light.sheary, 1.0])
             dirs = np.broadcast_to(dl / np.linalg.norm(dl), org.shape).copy()
 
-            def project(tri):
-                q = tri[:, :2] - np.outer(tri[:, 2], [light.shearx, light.sheary])
+            def project(p):
+                q = p[:, :2] - np.outer(p[:, 2], [light.shearx, light.sheary])
                 return ((q[:, 0] - light.shearx + A) / (2 * A) * res - 0.5,
-                        (light.sheary + B - q[:, 1]) / (2 * B) * res - 0.5, np.ones(3, bool))
+                        (light.sheary + B - q[:, 1]) / (2 * B) * res - 0.5)
         else:
             dirs = np.stack([qx, qy, np.ones_like(qx)], axis=-1)
             dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-            org = np.zeros_like(dirs)
+            org = np.zeros(3)
 
-            def project(tri):
-                z = tri[:, 2]
-                ok = z > 1e-9
-                zz = np.where(ok, z, 1.0)
-                return ((tri[:, 0] / zz - light.shearx + A) / (2 * A) * res - 0.5,
-                        (light.sheary + B - tri[:, 1] / zz) / (2 * B) * res - 0.5, ok)
-        t, _ = cast_grid(tris, org, dirs, project)
+            def project(p):
+                zz = np.maximum(p[:, 2], 1e-300)
+                return ((p[:, 0] / zz - light.shearx + A) / (2 * A) * res - 0.5,
+                        (light.sheary + B - p[:, 1] / zz) / (2 * B) * res - 0.5)
+        sides = light_halfspaces(light)[:4]
+        if light.parallelrays:
+            sides = np.vstack([sides, [0.0, 0.0, -1.0, 0.0]])  # rays start on the light's z = 0 plane
+        t, _ = cast_grid(tris, org, dirs, project, sides)
         return cls(np.where(np.isfinite(t), t * dirs[..., 2], NO_HIT)[None], light)
 
     def bias(self):
@@ -326,12 +340,22 @@ def _cube_dir(f, sc, tc):
     return [(one, -tc, -sc), (-one, -tc, sc), (sc, one, tc), (sc, -one, -tc), (sc, -tc, one), (-sc, -tc, -one)][f]
 
 
-def _cube_project(f, tri, res):
-    x, y, z = tri[:, 0], tri[:, 1], tri[:, 2]
-    ma, sc, tc = [(x, -z, -y), (-x, z, -y), (y, x, z), (-y, x, -z), (z, x, -y), (-z, -x, -y)][f]
-    ok = ma > 1e-9
-    mm = np.where(ok, ma, 1.0)
-    return (0.5 + 0.5 * sc / mm) * res - 0.5, (0.5 + 0.5 * tc / mm) * res - 0.5, ok
+def _cube_axes(f, p):
+    """(major axis, s, t) of cube face f for points p (M, 3), OpenGL orientation."""
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    return [(x, -z, -y), (-x, z, -y), (y, x, z), (-y, x, -z), (z, x, -y), (-z, -x, -y)][f]
+
+
+def _cube_project(f, p, res):
+    ma, sc, tc = _cube_axes(f, p)
+    mm = np.maximum(ma, 1e-300)
+    return (0.5 + 0.5 * sc / mm) * res - 0.5, (0.5 + 0.5 * tc / mm) * res - 0.5
+
+
+def _cube_frustum(f):
+    """|s| <= ma and |t| <= ma as half-spaces (the rays of face f)."""
+    ma, sc, tc = (np.array(c) for c in _cube_axes(f, np.eye(3)))
+    return np.array([np.r_[sc - ma, 0.0], np.r_[-sc - ma, 0.0], np.r_[tc - ma, 0.0], np.r_[-tc - ma, 0.0]])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -349,8 +373,6 @@ class ReferenceResult:
 
 def _light_interval(light: Uberlight, cam_to_light: np.ndarray, dirs_c: np.ndarray):
     """View-depth interval [s0, s1] of each pixel ray inside the light's clip volume."""
-    from .planes import light_halfspaces  # plain geometry (numpy), shared with the cost model
-
     h = light_halfspaces(light) @ cam_to_light
     s0 = np.zeros(dirs_c.shape[:2])
     s1 = np.full(dirs_c.shape[:2], np.inf)
@@ -410,14 +432,13 @@ def render_reference(scene: Scene, samples: int = 2048) -> ReferenceResult:
     if len(tris):
         start = origin + dirs_w * cam.near
 
-        def project(tri):
-            pc = (tri - origin) @ R  # camera space
-            zc = -pc[:, 2]
-            ok = zc > 1e-9
-            zz = np.where(ok, zc, 1.0)
-            return ((pc[:, 0] / zz / tx + 1) * 0.5 * W - 0.5, (1 - pc[:, 1] / zz / ty) * 0.5 * H - 0.5, ok)
+        def project(p):
+            pc = (p - origin) @ R  # camera space
+            zz = np.maximum(-pc[:, 2], 1e-300)
+            return (pc[:, 0] / zz / tx + 1) * 0.5 * W - 0.5, (1 - pc[:, 1] / zz / ty) * 0.5 * H - 0.5
 
-        t, face = cast_grid(tris, start, unit_w, project)
+        frustum = camera_halfspaces(cam) @ np.linalg.inv(cam.to_world)  # world-space half-spaces
+        t, face = cast_grid(tris, start, unit_w, project, frustum)
         hit = np.isfinite(t) & (cam.near + t / lr < cam.far)
         depth = np.where(hit, cam.near + t / lr, cam.far)
         e1 = tris[:, 1] - tris[:, 0]

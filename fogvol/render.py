@@ -33,7 +33,6 @@ from .uberlight import (LIMITS, LightParams, features_of, light_constants, light
                         Features)
 
 LOG2E = 1.0 / math.log(2.0)
-wp.config.quiet = True
 
 
 @wp.struct

@@ -14,7 +14,8 @@ Stable forms chosen where the classic formulas break (DESIGN.md §1, "known trap
   nothing is raised to a power above 1 in magnitude, so tiny roundness (huge n) neither overflows nor
   underflows; the centre Q = 0 gives 0 (fully lit) and equal inner/outer shapes give a hard edge;
 * smoothstep with equal edges is a step (0 at and below the edge, 1 above): the host uses a huge
-  reciprocal width instead of dividing by zero;
+  reciprocal width (2**60; 2**15 in fp16) instead of dividing by zero, so the step is resolved to
+  within 2**-60 of the edge;
 * spot points at z <= 0 get zero light: the near edge of the depth window is clamped at z = 0 and
   the projection uses max(z, tiny);
 * near-falloff with maxintensity = intensity (M = 1, the defaults) is the limit of the formula, a

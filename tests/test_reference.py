@@ -1,0 +1,65 @@
+"""The plane renderer against the independent float64 integrator, on small images of every default scene."""
+
+import numpy as np
+import pytest
+
+import fogvol as fv
+from fogvol.reference import ShadowMapF64, relative_rmse, render_reference
+from fogvol.render import Renderer
+from fogvol.shadow import build_shadow_map
+from conftest import DEFAULT_SCENES, scene_path, small
+
+_REF = {}
+
+
+def reference(name):
+    if name not in _REF:
+        sc = small(fv.load_scene(scene_path(name)))
+        _REF[name] = (sc, render_reference(sc, samples=1024))
+    return _REF[name]
+
+
+@pytest.mark.parametrize("name", DEFAULT_SCENES)
+def test_plane_renderer_within_one_percent_at_256_planes(name):
+    sc, ref = reference(name)
+    assert ref.error_bound < 1e-3  # the reference's own quadrature error (Richardson estimate)
+    r = Renderer(sc).render(planes=256)
+    assert np.all(np.isfinite(r.beauty))
+    assert relative_rmse(r.beauty, ref.beauty) < 0.01
+    assert relative_rmse(r.fog, ref.fog) < 0.01
+    assert relative_rmse(r.surface, ref.surface) < 1e-3
+
+
+@pytest.mark.parametrize("name", DEFAULT_SCENES)
+def test_error_falls_as_planes_increase(name):
+    sc, ref = reference(name)
+    R = Renderer(sc)
+    errs = [relative_rmse(R.render(planes=n).fog, ref.fog) for n in (16, 64, 256)]
+    assert errs[0] > errs[1] > errs[2], errs
+    assert errs[2] < errs[0] / 8  # at least first-order convergence over a factor 16 in planes
+
+
+@pytest.mark.parametrize("name", DEFAULT_SCENES)
+def test_shadow_maps_agree_with_the_reference_ray_caster(name):
+    sc = fv.load_scene(scene_path(name))
+    light = sc.lights[0]
+    v, f, _ = sc.geometry()
+    ref = ShadowMapF64.build(light, v[f])
+    R = Renderer(sc)
+    got = build_shadow_map(light, R.mesh, R.device, keep_host=True).depth
+    a, b = np.minimum(got, 1e4), np.minimum(ref.depth, 1e4)
+    close = np.abs(a - b) <= 1e-4 * np.maximum(1.0, b)
+    assert close.mean() > 0.9999  # a handful of texels graze a triangle edge
+
+
+def test_api_returns_arrays_and_stats():
+    sc, _ = reference("stage_spot")
+    r = Renderer(sc).render(planes=32, stats=True)
+    H, W = sc.camera.height, sc.camera.width
+    for img in (r.beauty, r.fog, r.surface):
+        assert img.shape == (H, W, 3) and img.dtype == np.float32
+    assert r.depth.shape == (H, W) and r.fill.shape == (H, W)
+    st = r.lights[0]
+    assert st.per_plane_shaded.sum() == st.fragments_shaded == r.shaded.sum()
+    assert st.per_plane_rasterized.sum() == st.fragments_rasterized == r.fill.sum()
+    assert r.fragments_shaded <= r.fragments_rasterized
