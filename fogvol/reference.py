@@ -76,8 +76,17 @@ class Textures:
         self.cookie = None
         if light.cookie is not None:
             self.cookie = light.cookie if isinstance(light.cookie, np.ndarray) else load_cookie(light.cookie)
-        self.noise = noise_texture() if light.noiseamp > 0 else None
+        self.noise = _noise() if light.noiseamp > 0 else None
         self.shadow = shadow_map
+
+
+_NOISE = []
+
+
+def _noise():
+    if not _NOISE:
+        _NOISE.append(noise_texture())
+    return _NOISE[0]
 
 
 def light_f64(light: Uberlight, P: np.ndarray, tex: Textures | None = None) -> np.ndarray:

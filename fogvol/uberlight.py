@@ -43,9 +43,9 @@ LOG2E = 1.0 / math.log(2.0)
 
 # floors and ceilings that keep every intermediate finite, per precision
 LIMITS = {
-    "fp32": dict(tiny=2.0**-60, eps=2.0**-60, big=2.0**60),
-    "fp24": dict(tiny=2.0**-60, eps=2.0**-60, big=2.0**60),
-    "fp16": dict(tiny=2.0**-14, eps=2.0**-14, big=2.0**15),
+    "fp32": dict(tiny=2.0**-60, eps=2.0**-60, big=2.0**60, max=3.4e38),
+    "fp24": dict(tiny=2.0**-60, eps=2.0**-60, big=2.0**60, max=1.8e19),
+    "fp16": dict(tiny=2.0**-14, eps=2.0**-14, big=2.0**15, max=6.5e4),
 }
 
 
@@ -181,17 +181,21 @@ class LightParams:
     blockers: wp.array(dtype=BlockerParams)
 
 
-def _smooth_coeffs(e0: float, e1: float, big: float) -> tuple[float, float]:
-    """(inv, c) with smoothstep's t = sat(x * inv + c); equal edges give a step through a huge inv."""
+def _smooth_coeffs(e0: float, e1: float, big: float, top: float = 3.4e38) -> tuple[float, float]:
+    """(inv, c) with smoothstep's t = sat(x * inv + c); equal edges give a step through a huge inv.
+
+    inv is also capped so that c = -e0 inv stays well inside the precision's range (``top``): a
+    saturated c would move the edge."""
     w = e1 - e0
     inv = 1.0 / w if w > 1.0 / big else big
+    inv = min(inv, 0.25 * top / max(abs(e0), abs(e1), 1.0))
     return inv, -e0 * inv
 
 
-def _superellipse_constants(a, b, A, B, roundness, big):
+def _superellipse_constants(a, b, A, B, roundness, big, top):
     inv_axes = (1.0 / max(a, 1.0 / big), 1.0 / max(b, 1.0 / big), 1.0 / A, 1.0 / B)
-    sx = _smooth_coeffs(a, A, big)
-    sy = _smooth_coeffs(b, B, big)
+    sx = _smooth_coeffs(a, A, big, top)
+    sy = _smooth_coeffs(b, B, big, top)
     n = 2.0 / roundness if roundness >= SQUARE_ROUNDNESS else 2.0 / SQUARE_ROUNDNESS
     return inv_axes, (sx[0], sx[1], sy[0], sy[1]), (n, 1.0 / n)
 
@@ -229,10 +233,11 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
     big = lim["big"]
     spot = light.type == "spot"
     e0n, e1n = light.depth_range[0], max(light.cuton, 0.0)
-    win_n = _smooth_coeffs(e0n, max(e1n, e0n), big)
-    win_f = _smooth_coeffs(light.cutoff, light.cutoff + light.faredge, big)
+    top = lim["max"]
+    win_n = _smooth_coeffs(e0n, max(e1n, e0n), big, top)
+    win_f = _smooth_coeffs(light.cutoff, light.cutoff + light.faredge, big, top)
     inv_axes, sq, expo = _superellipse_constants(light.width, light.height, light.outer_width,
-                                                 light.outer_height, light.roundness, big)
+                                                 light.outer_height, light.roundness, big, top)
     far, near, split = _falloff_constants(light, big)
     amp = light.noiseamp
     color = np.asarray(light.color) * light.intensity
@@ -272,7 +277,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
     for blk in light.blockers:
         m = np.linalg.inv(blk.to_world) @ light.to_world  # light space -> blocker space
         b_inv, b_sq, b_expo = _superellipse_constants(blk.width, blk.height, blk.width + blk.wedge,
-                                                      blk.height + blk.hedge, blk.roundness, big)
+                                                      blk.height + blk.hedge, blk.roundness, big, top)
         blockers.append(dict(rot=m[:3, :3], org=m[:3, 3], src=m[:3, 3], inv_axes=b_inv, sq=b_sq, expo=b_expo,
                              rounded=int(blk.roundness >= SQUARE_ROUNDNESS)))
     return LightConstants(values=values, interp=interp, textures=textures, blockers=blockers, features=features)
