@@ -682,3 +682,16 @@ def evaluate(light: Uberlight, points, precision: str = "fp32", rounding: str = 
     out = wp.empty(len(pts), dtype=wp.vec3, device=device)
     wp.launch(_eval_kernel(F), dim=len(pts), inputs=[pa, params, out], device=device)
     return out.numpy().astype(np.float32)
+
+
+def compiled_source(kernel) -> str:
+    """The C++ Warp generated for a kernel that has run on the CPU (to check what a variant contains)."""
+    import glob
+    import os
+
+    pattern = os.path.join(wp.config.kernel_cache_dir, f"wp_{kernel.module.name}_*", "*.cpp")
+    files = sorted(glob.glob(pattern), key=os.path.getmtime)
+    if not files:
+        raise FileNotFoundError(f"no generated source for {kernel.module.name}; launch it on the CPU first")
+    with open(files[-1]) as fh:
+        return fh.read()

@@ -101,8 +101,41 @@ def lantern():
     trimesh.util.concatenate(parts).export(os.path.join(OUT, "lantern.glb"))
 
 
+def foliage_slide(size=256, seed=7):
+    """A cookie of leaves against a bright sky: dark elliptical leaves on a few branches, slightly
+    blurred (the tree is out of focus from inside the room). Written as sRGB PNG."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:size, 0:size] / size
+    shade = np.zeros((size, size))
+    for _ in range(5):  # branches
+        x0, y0, ang = rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(0, np.pi)
+        d = np.abs((x - x0) * np.sin(ang) - (y - y0) * np.cos(ang))
+        shade = np.maximum(shade, (d < 0.008 + 0.006 * rng.random()) * 1.0)
+        for _ in range(60):  # leaves along it
+            t = rng.uniform(-0.7, 0.7)
+            cx, cy = x0 + t * np.cos(ang) + rng.normal(0, 0.05), y0 + t * np.sin(ang) + rng.normal(0, 0.05)
+            a, b, th = rng.uniform(0.02, 0.045), rng.uniform(0.008, 0.018), rng.uniform(0, np.pi)
+            u = (x - cx) * np.cos(th) + (y - cy) * np.sin(th)
+            v = -(x - cx) * np.sin(th) + (y - cy) * np.cos(th)
+            shade = np.maximum(shade, ((u / a) ** 2 + (v / b) ** 2 < 1) * rng.uniform(0.75, 1.0))
+    k = np.exp(-0.5 * (np.arange(-4, 5) / 1.6) ** 2)
+    k /= k.sum()
+    for axis in (0, 1):
+        shade = np.apply_along_axis(lambda r: np.convolve(np.pad(r, 4, mode="wrap"), k, "valid"), axis, shade)
+    sky = np.stack([np.full_like(x, 1.0), 0.95 + 0.05 * y, 0.85 + 0.1 * y], -1)
+    leaf = np.array([0.05, 0.07, 0.03])
+    img = sky * (1 - shade[..., None]) + leaf * shade[..., None]
+    srgb = np.where(img <= 0.0031308, 12.92 * img, 1.055 * img ** (1 / 2.4) - 0.055)
+    from PIL import Image
+
+    os.makedirs(os.path.join(HERE, "textures"), exist_ok=True)
+    Image.fromarray(np.round(np.clip(srgb, 0, 1) * 255).astype(np.uint8)).save(
+        os.path.join(HERE, "textures", "foliage.png"))
+
+
 if __name__ == "__main__":
     os.makedirs(OUT, exist_ok=True)
+    foliage_slide()
     dusty_room()
     stage()
     lantern()

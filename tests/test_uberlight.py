@@ -219,3 +219,31 @@ def test_omni_has_no_cross_section_and_cookie_is_not_mirrored():
     spot = fv.Uberlight(cookie=slide, width=1.0, height=1.0, wedge=0.0, hedge=0.0, roundness=0.0, cuton=0.0)
     out = evaluate(spot, [[-0.5, 0.0, 1.0], [0.5, 0.0, 1.0]])[:, 0]
     assert out[0] > 0.99 and out[1] < 0.01
+
+
+FEATURE_FUNCS = {"cookie": "sample_rgb", "noise": "sample_scalar", "shadow": "shadow_lookup",
+                 "blockers": "blocker_factor", "square": "keep_square", "rounded": "clip_rounded"}
+
+
+def test_unused_features_are_not_compiled():
+    from fogvol.uberlight import _eval_kernel, compiled_source
+
+    plain = fv.Uberlight()  # spot, rounded, nothing else
+    for noop in (dict(noiseamp=0.0, shearx=0.0, falloff=0.0, beamdistribution=0.0, blockers=[]), {}):
+        evaluate(plain.replace(**noop), [[0, 0, 1.0]])
+    src = compiled_source(_eval_kernel(features_of(plain, shadow=False)))
+    for name in ("cookie", "noise", "blockers", "square"):
+        assert FEATURE_FUNCS[name] not in src, name
+    assert FEATURE_FUNCS["rounded"] in src
+    reads = lambda s, field: f"(var_lp).{field})" in s  # noqa: E731 - how generated code reads a field
+    for field in ("fall_far", "fall_near", "noise_mad", "cookie_scale", "beam", "shear"):
+        assert not reads(src, field), field
+    assert reads(src, "inv_axes")
+    full = fv.Uberlight(noiseamp=0.5)
+    evaluate(full, [[0, 0, 1.0]], full=True)
+    src_full = compiled_source(_eval_kernel(features_of(full, shadow=False, full=True)))
+    for name in FEATURE_FUNCS.values():
+        assert name in src_full, name
+    for field in ("fall_far", "fall_near", "noise_mad", "cookie_scale", "beam", "shear"):
+        assert reads(src_full, field), field
+    assert len(src_full) > 1.5 * len(src)

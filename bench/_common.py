@@ -1,0 +1,38 @@
+"""Shared helpers for the benchmark scripts (run them from the repository root)."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+SCENES = ["dusty_room", "stage_spot", "lantern_omni"]
+
+
+def scene_path(name: str) -> str:
+    return os.path.join(ROOT, "scenes", name + ".toml")
+
+
+def median_time(fn, repeats: int = 5, warmup: int = 1):
+    """Median wall time of fn() over ``repeats`` runs after ``warmup`` runs (which compile kernels)."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), times
+
+
+def table(rows, headers):
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
+    line = "  ".join(str(h).ljust(w) for h, w in zip(headers, widths))
+    out = [line, "  ".join("-" * w for w in widths)]
+    for r in rows:
+        out.append("  ".join(str(c).ljust(w) for c, w in zip(r, widths)))
+    return "\n".join(out)
