@@ -1,0 +1,82 @@
+"""Cookies (EXR / PNG slides, wrap and clamp), the generated noise, and their bilinear lookups."""
+
+import numpy as np
+import pytest
+
+import fogvol as fv
+from fogvol import io
+from fogvol.errors import FieldError, FogvolError
+from fogvol.textures import bilinear_numpy, load_cookie, noise_texture
+from fogvol.uberlight import evaluate
+from test_scene import BASE
+
+
+def test_noise_is_deterministic_tileable_and_centred():
+    a, b = noise_texture(), noise_texture()
+    assert np.array_equal(a, b)
+    assert a.shape == (256, 256) and a.dtype == np.float32
+    assert 0.0 <= a.min() and a.max() <= 1.0 and abs(float(a.mean()) - 0.5) < 0.05
+    # seamless: the wrap-around step is no larger than the steps inside the tile
+    inner = np.abs(np.diff(a, axis=1)).max()
+    assert np.abs(a[:, 0] - a[:, -1]).max() <= 1.5 * inner
+
+
+def test_bilinear_by_hand():
+    tex = np.array([[0.0, 1.0], [2.0, 3.0]])
+    # texel centres at 0.25 and 0.75; halfway between all four -> mean
+    assert bilinear_numpy(tex, 0.5, 0.5, False) == pytest.approx(1.5)
+    assert bilinear_numpy(tex, 0.25, 0.75, False) == pytest.approx(2.0)
+    assert bilinear_numpy(tex, 0.0, 0.25, False) == pytest.approx(0.0)  # clamp at the edge
+    assert bilinear_numpy(tex, 0.0, 0.25, True) == pytest.approx(0.5)  # wrap blends with the far column
+
+
+def test_cookie_from_png_and_exr(tmp_path):
+    img = np.zeros((4, 6, 3), np.uint8)
+    img[:, :3] = 255
+    (tmp_path / "c.png").write_bytes(io.png_bytes(img))
+    c = load_cookie(str(tmp_path / "c.png"))
+    assert c.shape == (4, 6, 3) and c[0, 0, 0] == pytest.approx(1.0) and c[0, 5, 0] == 0.0
+    lin = np.random.default_rng(0).uniform(0, 4, (5, 7, 3)).astype(np.float32)
+    io.write_exr(str(tmp_path / "c.exr"), {"R": lin[..., 0], "G": lin[..., 1], "B": lin[..., 2]})
+    assert np.allclose(load_cookie(str(tmp_path / "c.exr")), lin)
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    with pytest.raises(FieldError) as info:
+        load_cookie(str(tmp_path / "bad.png"))
+    assert "cookie" in str(info.value)
+
+
+def test_cookie_wrap_and_clamp_in_the_shader():
+    # the slide is not sheared with the beam, so a sheared beam reads it beyond [0, 1]
+    slide = np.zeros((1, 4, 3), np.float32)
+    slide[0, 1] = 1.0  # texel 1 covers s in [0.25, 0.5]
+    kw = dict(cookie=slide, width=1.0, height=1.0, wedge=0.0, hedge=0.0, roundness=0.0, cuton=0.0, shearx=1.5)
+    P = [[1.75, 0.0, 1.0]]  # Q.x = 0.25 (inside the beam), s = 0.5 + 0.5 * 1.75 = 1.375
+    assert evaluate(fv.Uberlight(cookiewrap="wrap", **kw), P)[0, 0] == pytest.approx(1.0)  # s -> 0.375
+    assert evaluate(fv.Uberlight(cookiewrap="clamp", **kw), P)[0, 0] == 0.0  # the last texel
+
+
+def test_scene_with_cookie_noise_and_blockers(write_scene, tmp_path):
+    (tmp_path / "slide.png").write_bytes(io.png_bytes(np.full((8, 8, 3), 200, np.uint8)))
+    text = BASE + '''cookie = "slide.png"
+noiseamp = 0.5
+[[light.blocker]]
+position = [0.0, 2.0, 0.0]
+aim = [0.0, 0.0, 0.0]
+width = 0.3
+height = 0.2
+roundness = 0.0
+[[light.blocker]]
+position = [0.5, 2.5, 0.0]
+aim = [0.5, 0.0, 0.0]
+'''
+    sc = fv.load_scene(write_scene(text))
+    light = sc.lights[0]
+    assert len(light.blockers) == 2 and light.blockers[0].roundness == 0.0
+    assert light.cookie.endswith("slide.png")
+    # the flag below the light blocks the ray to the floor point straight under it
+    P = light.to_light @ np.array([0.0, 0.0, 0.0, 1.0])
+    assert evaluate(light, P[None, :3])[0].max() < 1e-6
+    text_missing = BASE + 'cookie = "nope.png"\n'
+    with pytest.raises(FogvolError) as info:
+        fv.load_scene(write_scene(text_missing, "m.toml"))
+    assert "light[0].cookie = 'nope.png'" in str(info.value)
