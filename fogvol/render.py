@@ -314,13 +314,60 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                 k_d = mul(mul(ndl, att), 0.31830988618379067)
                 surf[py, px] = surf[py, px] + scl3(mul3(albedo[py, px], E), k_d)
 
+    @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
+    def shade_fragments(fr: LightFrame, lp: LightParams, points: wp.array(dtype=wp.vec3),
+                        dirs: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+        # the fog-plane shader alone, on given light-space points and view directions
+        i = wp.tid()
+        parallel = int(wp.static(1 if parallel_static else 0))
+        if wp.static(full):
+            parallel = lp.parallel
+        P = points[i]
+        out[i] = in_scatter(light(P, lp), P, dirs[i], fr, parallel)
+
     _RENDER_KERNELS[key] = shade_light
+    _RENDER_KERNELS[key + ("fragments",)] = shade_fragments
     return shade_light
+
+
+def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", rounding="nearest",
+                    shadow_map=None, device="cpu"):
+    """The fog-plane shader's output (light x sigma_s x phase x light-to-sample transmittance) at
+    light-space points seen along light-space unit directions ``dirs`` (both (N, 3))."""
+    F = features_of(light, precision, rounding, shadow=shadow_map is not None)
+    hg = medium.g != 0.0
+    render_kernel(F, hg, False)
+    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, "fragments")]
+    lp = to_params(light, light_constants(light, F, shadow_map), device)
+    fr = LightFrame()
+    set_medium(fr, medium_constants(medium, light, precision, rounding))
+    pts = wp.array(np.asarray(points, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    drs = wp.array(np.asarray(dirs, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    out = wp.empty(len(pts), dtype=wp.vec3, device=device)
+    wp.launch(kernel, dim=len(pts), inputs=[fr, lp, pts, drs, out], device=device)
+    return out.numpy()
 
 
 # --------------------------------------------------------------------------------------------------
 # host side
 # --------------------------------------------------------------------------------------------------
+
+def medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:
+    """The medium's shader constants for one light (rounded to the shader precision)."""
+    rnd = lambda x: float(round_to(np.float64(x), precision, rounding))  # noqa: E731
+    g = medium.g
+    pdir = np.array([light.shearx, light.sheary, 1.0])
+    return dict(att_log2=rnd(-medium.sigma_t * LOG2E),
+                phase=(rnd(medium.sigma_s * (1 - g * g) / (4 * math.pi)), rnd(1 + g * g), rnd(2 * g)),
+                iso=rnd(medium.sigma_s / (4 * math.pi)), tiny=rnd(LIMITS[precision]["tiny"]),
+                par_len=rnd(np.linalg.norm(pdir)), par_dir=tuple(pdir / np.linalg.norm(pdir)))
+
+
+def set_medium(fr: LightFrame, mc: dict):
+    fr.att_log2, fr.iso, fr.tiny, fr.par_len = mc["att_log2"], mc["iso"], mc["tiny"], mc["par_len"]
+    fr.phase = wp.vec3(*mc["phase"])
+    fr.par_dir = wp.vec3(*mc["par_dir"])
+
 
 @dataclass
 class LightStats:
@@ -437,15 +484,7 @@ class Renderer:
         fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
         fr.jitter = int(jitter)
         fr.sigma_t = medium.sigma_t
-        g = medium.g
-        rnd = lambda x: float(round_to(np.float64(x), precision, rounding))  # noqa: E731
-        fr.att_log2 = rnd(-medium.sigma_t * LOG2E)
-        fr.phase = wp.vec3(rnd(medium.sigma_s * (1 - g * g) / (4 * math.pi)), rnd(1 + g * g), rnd(2 * g))
-        fr.iso = rnd(medium.sigma_s / (4 * math.pi))
-        fr.tiny = rnd(LIMITS[precision]["tiny"])
-        pdir = np.array([light.shearx, light.sheary, 1.0])
-        fr.par_len = rnd(np.linalg.norm(pdir))
-        fr.par_dir = wp.vec3(*(pdir / np.linalg.norm(pdir)))
+        set_medium(fr, medium_constants(medium, light, precision, rounding))
         fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
         return fr
 

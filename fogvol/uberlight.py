@@ -169,11 +169,15 @@ class LightParams:
     shadowcolor: wp.vec3  # intensity * shadowcolor
     noise_mad: wp.vec2  # amp, 0.5 - 0.5 amp
     shadow_ref: wp.vec2  # reference depth = d * x + y (bias folded in)
+    sm_k: wp.vec4  # 1/res, 0.5/res, 1 - 0.5/res, res/2
+    sm_c: float  # res/2 - 0.5
+    sm_six: float  # 1/6: the cube faces' atlas
     # interpolator-side constants (texture coordinates, transforms): fp32
     cookie_scale: wp.vec2
     noise_scale: float
     noise_offset: wp.vec2
-    sm_map: wp.vec4  # shadow-map coordinates u = x * Qx + y, v = z * Qy + w
+    sm_tex: wp.vec4  # texel-space coordinates: X = (x Px + y Pz) / w, Y = (z Py + w' Pz) / w
+    sm_par: wp.vec2  # parallel rays: the constant terms (w = 1)
     sm_res: int
     cookie: wp.array2d(dtype=wp.vec3)
     noise: wp.array2d(dtype=float)
@@ -263,9 +267,25 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         cookie_scale=(0.5 / A, 0.5 / B),
         noise_scale=scale,
         noise_offset=(scale * off[0], scale * off[1]),
-        sm_map=shadow_map.mapping if shadow_map is not None else (0.0, 0.0, 0.0, 0.0),
         sm_res=shadow_map.resolution if shadow_map is not None else 1,
+        cookie_wrap=int(light.cookiewrap == "wrap"),
     )
+    res = float(interp["sm_res"])
+    values["sm_k"] = (1.0 / res, 0.5 / res, 1.0 - 0.5 / res, 0.5 * res)
+    values["sm_c"] = 0.5 * res - 0.5
+    values["sm_six"] = 1.0 / 6.0
+    if shadow_map is not None and light.type == "spot":
+        mx_, my_, mz_, mw_ = shadow_map.mapping
+        alpha, beta, gamma, delta = res * mx_, res * my_ - 0.5, res * mz_, res * mw_ - 0.5
+        if light.parallelrays:  # X = alpha (x - shx z) + beta
+            interp["sm_tex"] = (alpha, -alpha * light.shearx, gamma, -gamma * light.sheary)
+            interp["sm_par"] = (beta, delta)
+        else:  # X = (alpha x + beta z) / z
+            interp["sm_tex"] = (alpha, beta, gamma, delta)
+            interp["sm_par"] = (0.0, 0.0)
+    else:
+        interp["sm_tex"] = (0.0, 0.0, 0.0, 0.0)
+        interp["sm_par"] = (0.0, 0.0)
     cookie = _cookie_texture(light) if light.cookie is not None else np.ones((1, 1, 3), np.float32)
     textures = dict(
         cookie=cookie,
@@ -348,7 +368,7 @@ def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
         bp = BlockerParams()
         bp.rot = wp.mat33(*np.asarray(b["rot"], np.float32).ravel())
         bp.org = wp.vec3(*np.asarray(b["org"], np.float32))
-        bp.src = wp.vec3(*np.asarray(b["src"], np.float32))
+        bp.src = wp.vec3(*rnd(b["src"]))  # a constant register
         bp.inv_axes = wp.vec4(*rnd(b["inv_axes"]))
         bp.sq = wp.vec4(*rnd(b["sq"]))
         bp.expo = wp.vec2(*rnd(b["expo"]))
@@ -415,91 +435,116 @@ def light_function(F: Features):
         return mul(sub(1.0, sx), sub(1.0, sy))
 
     @wp.func
-    def shadow_tap(lp: LightParams, face: int, i: int, j: int, dref: float):
+    def shadow_tap(lp: LightParams, face: int, u: float, v: float, dref: float):
+        # one point-sampled texld (clamp addressing) and the depth compare; an omni light's faces
+        # are one atlas of six stacked faces, addressed by v' = (v + face) / 6 as the shader does
         n = lp.sm_res
-        st = R(lp.shadow[face, wp.clamp(j, 0, n - 1), wp.clamp(i, 0, n - 1)])
+        i = wp.clamp(int(wp.floor(wp.clamp(u, -1.0, 2.0) * float(n))), 0, n - 1)
+        rows = n
+        vv = v
+        if face >= 0:
+            rows = 6 * n
+            vv = mul(add(v, float(face)), lp.sm_six)
+        j = wp.clamp(int(wp.floor(wp.clamp(vv, -1.0, 2.0) * float(rows))), 0, rows - 1)
+        st = R(lp.shadow[j / n, j % n, i])
         return cmp(sub(st, dref), 1.0, 0.0)
 
     @wp.func
-    def shadow_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int, nearest: int):
-        # texture coordinates come from the interpolators (fp32); compare and filter in the shader
-        face = int(0)
-        u = float(0.0)
-        v = float(0.0)
-        if omni != 0:
-            ax = wp.abs(P[0])
-            ay = wp.abs(P[1])
-            az = wp.abs(P[2])
-            sc = float(0.0)
-            tc = float(0.0)
-            ma = float(1.0)
-            if ax >= ay and ax >= az:
-                ma = ax
-                if P[0] >= 0.0:
-                    face = 0
-                    sc = -P[2]
-                else:
-                    face = 1
-                    sc = P[2]
-                tc = -P[1]
-            elif ay >= az:
-                ma = ay
-                sc = P[0]
-                if P[1] >= 0.0:
-                    face = 2
-                    tc = P[2]
-                else:
-                    face = 3
-                    tc = -P[2]
-            else:
-                ma = az
-                tc = -P[1]
-                if P[2] >= 0.0:
-                    face = 4
-                    sc = P[0]
-                else:
-                    face = 5
-                    sc = -P[0]
-            ima = 0.5 / wp.max(ma, 1.0e-30)
-            u = sc * ima + 0.5
-            v = tc * ima + 0.5
-        else:
-            qx = P[0]
-            qy = P[1]
-            if parallel != 0:
-                qx = P[0] - lp.shear[0] * P[2]
-                qy = P[1] - lp.shear[1] * P[2]
-            else:
-                iz = 1.0 / wp.max(P[2], 1.0e-30)
-                qx = P[0] * iz
-                qy = P[1] * iz
-            u = lp.sm_map[0] * qx + lp.sm_map[1]
-            v = lp.sm_map[2] * qy + lp.sm_map[3]
-        n = float(lp.sm_res)
-        x = wp.clamp(u, -2.0, 3.0) * n - 0.5
-        y = wp.clamp(v, -2.0, 3.0) * n - 0.5
-        x0 = wp.floor(x)
-        y0 = wp.floor(y)
-        fx = frc(x)
-        fy = frc(y)
-        if nearest != 0:
+    def shadow_pcf(lp: LightParams, face: int, X: float, Y: float, dref: float, omni: int, nearest: int):
+        # 2x2 percentage-closer filter at texel-space (X, Y) (texel centres on integers)
+        fx = frc(X)
+        fy = frc(Y)
+        u0 = mad(sub(X, fx), lp.sm_k[0], lp.sm_k[1])
+        v0 = mad(sub(Y, fy), lp.sm_k[0], lp.sm_k[1])
+        u1 = add(u0, lp.sm_k[0])
+        v1 = add(v0, lp.sm_k[0])
+        if omni != 0:  # keep the taps inside the cube face (the faces share one atlas)
+            u0 = mn(mx(u0, lp.sm_k[1]), lp.sm_k[2])
+            v0 = mn(mx(v0, lp.sm_k[1]), lp.sm_k[2])
+            u1 = mn(mx(u1, lp.sm_k[1]), lp.sm_k[2])
+            v1 = mn(mx(v1, lp.sm_k[1]), lp.sm_k[2])
+        if nearest != 0:  # the nearest texel is the bilinear footprint with snapped weights
             fx = cmp(sub(fx, 0.5), 1.0, 0.0)
             fy = cmp(sub(fy, 0.5), 1.0, 0.0)
-        dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
-        i = int(x0)
-        j = int(y0)
-        l00 = shadow_tap(lp, face, i, j, dref)
-        l10 = shadow_tap(lp, face, i + 1, j, dref)
-        l01 = shadow_tap(lp, face, i, j + 1, dref)
-        l11 = shadow_tap(lp, face, i + 1, j + 1, dref)
+        l00 = shadow_tap(lp, face, u0, v0, dref)
+        l10 = shadow_tap(lp, face, u1, v0, dref)
+        l01 = shadow_tap(lp, face, u0, v1, dref)
+        l11 = shadow_tap(lp, face, u1, v1, dref)
         top = lrp(fx, l10, l00)
         bot = lrp(fx, l11, l01)
         return lrp(fy, bot, top)
 
     @wp.func
+    def cube_coords(lp: LightParams, P: wp.vec3):
+        # the cube face and its texel-space coordinates, chosen with cmp as a ps_2_0 shader must
+        ax = wp.abs(P[0])
+        ay = wp.abs(P[1])
+        az = wp.abs(P[2])
+        kx = mn(sub(ax, ay), sub(ax, az))  # >= 0: x is the major axis
+        kyz = sub(ay, az)  # >= 0: y rather than z
+        sc = cmp(kyz, P[0], cmp(P[2], P[0], -P[0]))
+        tc = cmp(kyz, cmp(P[1], P[2], -P[2]), -P[1])
+        ma = cmp(kyz, ay, az)
+        face = cmp(kyz, cmp(P[1], 2.0, 3.0), cmp(P[2], 4.0, 5.0))
+        sc = cmp(kx, cmp(P[0], -P[2], P[2]), sc)
+        tc = cmp(kx, -P[1], tc)
+        ma = cmp(kx, ax, ma)
+        face = cmp(kx, cmp(P[0], 0.0, 1.0), face)
+        ima = rcp(mx(ma, lp.tiny))
+        X = mad(mul(sc, ima), lp.sm_k[3], lp.sm_c)
+        Y = mad(mul(tc, ima), lp.sm_k[3], lp.sm_c)
+        return wp.vec3(X, Y, face)
+
+    @wp.func
+    def shadow_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int, nearest: int):
+        dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
+        face = int(-1)
+        X = float(0.0)
+        Y = float(0.0)
+        if omni != 0:
+            c = cube_coords(lp, P)
+            X = c[0]
+            Y = c[1]
+            face = int(c[2])
+        else:
+            # texel-space coordinates from the interpolator (projective for a radial spot)
+            tx = lp.sm_tex[0] * P[0] + lp.sm_tex[1] * P[2]
+            ty = lp.sm_tex[2] * P[1] + lp.sm_tex[3] * P[2]
+            if parallel != 0:
+                X = tx + lp.sm_par[0]
+                Y = ty + lp.sm_par[1]
+            else:
+                w = rcp(mx(P[2], lp.tiny))
+                X = mul(tx, w)
+                Y = mul(ty, w)
+        return shadow_pcf(lp, face, X, Y, dref, omni, nearest)
+
+    @wp.func
     def shadow_nearest_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int):
-        # one texldp: the nearest texel is the one the bilinear footprint's snapped weights pick
-        return shadow_lookup(lp, P, d, omni, parallel, 1)
+        # one texld at the nearest texel; the texture unit addresses it in fp32
+        dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
+        face = int(-1)
+        X = float(0.0)
+        Y = float(0.0)
+        if omni != 0:
+            c = cube_coords(lp, P)
+            X = c[0]
+            Y = c[1]
+            face = int(c[2])
+        else:
+            tx = lp.sm_tex[0] * P[0] + lp.sm_tex[1] * P[2]
+            ty = lp.sm_tex[2] * P[1] + lp.sm_tex[3] * P[2]
+            if parallel != 0:
+                X = tx + lp.sm_par[0]
+                Y = ty + lp.sm_par[1]
+            else:
+                iz = 1.0 / wp.max(P[2], 1.0e-30)
+                X = tx * iz
+                Y = ty * iz
+        if omni != 0:  # the shader computes the face's texture coordinates
+            return shadow_tap(lp, face, mad(X, lp.sm_k[0], lp.sm_k[1]), mad(Y, lp.sm_k[0], lp.sm_k[1]), dref)
+        inv = 1.0 / float(lp.sm_res)
+        return shadow_tap(lp, face, (wp.floor(X + 0.5) + 0.5) * inv, (wp.floor(Y + 0.5) + 0.5) * inv, dref)
 
     @wp.func
     def blocker_factor(b: BlockerParams, P: wp.vec3, lp: LightParams, parallel: int, rounded: int):

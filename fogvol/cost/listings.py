@@ -1,0 +1,373 @@
+"""ps_2_0 listings: the fog-plane shader of every feature set, assembled from per-feature blocks,
+and the seed talk's three named listings.
+
+A listing is plain ps_2_0 text. ``compose(features, hg)`` takes the blocks of
+``listings/uberlight_blocks.ps`` a feature set needs (in the order of the Warp shading code),
+binds their upper-case symbols to interpolators, constant registers and samplers, allocates the
+lower-case ones to temporaries, and emits the listing; ``bind`` computes, for given fragments, the
+interpolated inputs, constant registers and textures the listing reads, from the same host-side
+constants the render kernels use.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+
+from ..precision import round_to
+from ..uberlight import Features, LightConstants, shader_constants
+from .asm import Program, parse
+from .interp import Texture
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+LISTING_DIR = os.path.join(HERE, "listings")
+
+# literal constants, emitted as def
+LITERALS = {
+    "K1": (-2.0, 3.0, 0.0, 0.0),
+    "FACEA": (0.0, 2.0, 4.0, 0.0),
+    "FACEB": (1.0, 3.0, 5.0, 0.0),
+}
+SAMPLERS = ("S_COOKIE", "S_NOISE", "S_SHADOW")
+INPUT_PREFIXES = ("P", "VIEW", "PC", "PN", "PS", "PSN", "PB")
+
+
+def _read(name: str) -> str:
+    return resources.files("fogvol.cost").joinpath("listings", name).read_text()
+
+
+def load_blocks() -> dict:
+    blocks, current = {}, None
+    for line in _read("uberlight_blocks.ps").splitlines():
+        m = re.match(r"^;@block\s+(\w+)", line)
+        if m:
+            current = m.group(1)
+            blocks[current] = []
+            continue
+        code = line.split(";")[0].strip()
+        if current and code:
+            blocks[current].append(code)
+    return blocks
+
+
+_BLOCKS: dict = {}
+
+
+def blocks() -> dict:
+    if not _BLOCKS:
+        _BLOCKS.update(load_blocks())
+    return _BLOCKS
+
+
+def _is_input(sym: str) -> bool:
+    return sym == "P" or sym == "VIEW" or re.fullmatch(r"(PC|PN|PS|PSN|PB\d+|PBSRC\d+P)", sym) is not None
+
+
+@dataclass
+class Listing:
+    name: str
+    text: str
+    program: Program
+    inputs: dict = field(default_factory=dict)  # "t0" -> symbol
+    constants: dict = field(default_factory=dict)  # c index -> symbol
+    samplers: dict = field(default_factory=dict)  # s index -> symbol
+    features: Features | None = None
+    hg: bool = False
+
+
+def _emit(name: str, lines: list, features=None, hg=False) -> Listing:
+    """Symbolic lines -> a ps_2_0 listing with registers allocated."""
+    syms_in_order = []
+    for ln in lines:
+        for s in re.findall(r"\{(\w+)\}", ln):
+            if s not in syms_in_order:
+                syms_in_order.append(s)
+    inputs = [s for s in syms_in_order if _is_input(s)]
+    samplers = [s for s in syms_in_order if s in SAMPLERS]
+    consts = [s for s in syms_in_order if s.isupper() and s not in inputs and s not in samplers]
+    temps = [s for s in syms_in_order if not s.isupper()]
+    reg = {}
+    for i, s in enumerate(inputs):
+        reg[s] = f"t{i}"
+    for i, s in enumerate(samplers):
+        reg[s] = f"s{i}"
+    for i, s in enumerate(consts):
+        reg[s] = f"c{i}"
+    # linear scan over live ranges: a temporary is live from its first to its last mention
+    first, last = {}, {}
+    for k, ln in enumerate(lines):
+        for s in re.findall(r"\{(\w+)\}", ln):
+            if s in temps:
+                first.setdefault(s, k)
+                last[s] = k
+    free = list(range(32))
+    active = []
+    for s in sorted(temps, key=lambda s: first[s]):
+        for a in list(active):
+            if last[a] < first[s]:
+                active.remove(a)
+                free.append(int(reg[a][1:]))
+                free.sort()
+        reg[s] = f"r{free.pop(0)}"
+        active.append(s)
+    body = [re.sub(r"\{(\w+)\}", lambda m: reg[m.group(1)], ln) for ln in lines]
+    head = ["ps_2_0"]
+    for s in inputs:
+        head.append(f"dcl {reg[s]}")
+    for s in samplers:
+        head.append(f"dcl_2d {reg[s]}")
+    for s in consts:
+        if s in LITERALS:
+            head.append(f"def {reg[s]}, " + ", ".join(_fmt(v) for v in LITERALS[s]))
+    text = "\n".join([f"; {name}"] + head + body) + "\n"
+    # registers beyond the hardware's are a fit problem, reported by the counts, not an error here
+    prog = parse(text, name) if all(int(reg[t][1:]) < 12 for t in temps) else _parse_loose(text, name)
+    return Listing(name=name, text=text, program=prog,
+                   inputs={reg[s]: s for s in inputs}, constants={int(reg[s][1:]): s for s in consts},
+                   samplers={int(reg[s][1:]): s for s in samplers}, features=features, hg=hg)
+
+
+def _parse_loose(text: str, name: str) -> Program:
+    """Parse a listing that uses more temporaries than ps_2_0 has (to count and run it anyway)."""
+    from . import asm
+
+    saved = asm.REG_LIMITS["r"]
+    asm.REG_LIMITS["r"] = 64
+    try:
+        return parse(text, name)
+    finally:
+        asm.REG_LIMITS["r"] = saved
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+def listing_name(F: Features, hg: bool) -> str:
+    return "uberlight:" + F.describe() + ("+hg" if hg else "+iso")
+
+
+def compose(F: Features, hg: bool = False) -> Listing:
+    """The fog-plane shader for one feature set, as the render kernel computes it."""
+    if F.full:
+        raise ValueError("the full kernel switches features at run time: ps_2_0 has no dynamic branches")
+    B = blocks()
+    lines: list = []
+
+    def add(block, **rename):
+        for ln in B[block]:
+            lines.append(re.sub(r"\{(\w+)\}", lambda m: "{" + rename.get(m.group(1), m.group(1)) + "}", ln))
+
+    omni, parallel = F.omni, F.parallel
+    need_r2 = omni or F.beam or not parallel
+    need_z = (not omni) and (not parallel or F.falloff) or F.beam
+    if need_r2:
+        add("r2")
+    if need_z:
+        add("z")
+    if omni:
+        add("depth_omni")
+    window = [ln.replace("{dsrc}", "{d}.x" if omni else "{P}.z") for ln in B["window"]]
+    lines.extend(window)
+    if F.falloff:
+        if parallel:
+            add("falloff_zz")
+        lines.extend(ln.replace("{lsrc}", "{zz}.x" if parallel else "{r2}.x") for ln in B["falloff"])
+    if F.beam:
+        add("beam")
+    if not omni:
+        q = ("q_parallel" if parallel else "q_radial") + ("_shear" if F.shear else "")
+        add(q)
+        if F.rounded:
+            add("clip_rounded", AX="AX", EX="EX")
+            add("keep_from_clip")
+        else:
+            add("keep_square", SQA="SQA", SQB="SQB")
+        add("apply_keep")
+    color = "COLOR"
+    if F.cookie and not omni:
+        add("cookie_parallel" if parallel else "cookie_radial")
+        color = "lcol"
+    if F.noise:
+        add("noise")
+    if F.occlusion:
+        first = True
+        if F.shadow != "none":
+            lines.extend(ln.replace("{dsrc}", "{d}.x" if omni else "{P}.z") for ln in B["shadow_dref"])
+            if omni:
+                add("cube_coords")
+            if F.shadow == "bilinear":
+                if not omni:
+                    add("shadow_xy_parallel" if parallel else "shadow_xy_radial")
+                add("shadow_pcf")
+                if omni:
+                    add("shadow_clamp_face")
+                    add("shadow_atlas")
+                add("shadow_taps")
+            elif omni:
+                add("shadow_nearest_cube")
+            else:
+                add("shadow_nearest_proj")
+            first = False
+        for k, rounded in enumerate(F.blockers):
+            src = f"PBSRC{k}P" if parallel else f"PBSRC{k}"
+            add("blocker", PB=f"PB{k}", PBSRC=src)
+            if rounded:
+                add("clip_rounded", AX=f"BAX{k}", EX=f"BEX{k}")
+            else:
+                add("keep_square", SQA=f"BSQA{k}", SQB=f"BSQB{k}")
+                add("clip_from_keep")
+            add("blocker_first" if first else "blocker_apply", PB=f"PB{k}", PBSRC=src)
+            first = False
+        lines.extend(ln.replace("{lcol_in}", "{" + color + "}") for ln in B["occlusion"])
+        color = "lcol"
+    lines.extend(ln.replace("{lcol_in}", "{" + color + "}") for ln in B["light_out"])
+    if parallel:
+        add("medium_parallel")
+    else:
+        if not need_r2:
+            add("r2")
+        add("medium_radial")
+    add("attenuation")
+    add("phase_hg" if hg else "phase_iso")
+    add("output")
+    return _emit(listing_name(F, hg), lines, F, hg)
+
+
+# --------------------------------------------------------------------------------------------------
+# values: interpolated inputs, constant registers and textures for given fragments
+# --------------------------------------------------------------------------------------------------
+
+def constant_values(lc: LightConstants, medium_consts: dict) -> dict:
+    """Symbol -> (4,) values of every constant a composed listing may read."""
+    v = shader_constants(lc)
+    pad = lambda *x: tuple(list(x) + [0.0] * (4 - len(x)))  # noqa: E731
+    win, sq = v["win"], v["sq"]
+    out = {
+        "K0": pad(v["tiny"], v["eps"], 1.0, 0.5),
+        "WIN_I": pad(win[0], win[2]), "WIN_C": pad(win[1], win[3]),
+        "SHEAR": pad(*v["shear"]),
+        "AX": v["inv_axes"], "EX": pad(*v["expo"]),
+        "SQA": pad(sq[0], sq[2]), "SQB": pad(sq[1], sq[3]),
+        "FALL": pad(v["fall_far"][0], v["fall_far"][1], v["fall_split"]), "NEAR": v["fall_near"],
+        "BEAM": pad(v["beam"]), "COLOR": pad(*v["color"]), "SHCOL": pad(*v["shadowcolor"]),
+        "NOISE": pad(*v["noise_mad"]), "SREF": pad(*v["shadow_ref"]), "SMK": v["sm_k"], "SMC": pad(v["sm_c"], v["sm_six"]),
+        "MED": pad(medium_consts["att_log2"], medium_consts["iso"], medium_consts["par_len"]),
+        "PH": pad(*medium_consts["phase"]),
+    }
+    f = lc.features
+    for k, b in enumerate(lc.blockers):
+        r = lambda x: tuple(float(t) for t in round_to(np.asarray(x, np.float64), f.precision, f.rounding))  # noqa
+        out[f"BAX{k}"] = r(b["inv_axes"])
+        out[f"BEX{k}"] = pad(*r(b["expo"]))
+        bsq = r(b["sq"])
+        out[f"BSQA{k}"], out[f"BSQB{k}"] = pad(bsq[0], bsq[2]), pad(bsq[1], bsq[3])
+        out[f"PBSRC{k}"] = pad(*r(b["src"]))
+    out.update(LITERALS)
+    return out
+
+
+def interpolated_inputs(lc: LightConstants, P: np.ndarray, view: np.ndarray, par_cos=None) -> dict:
+    """Symbol -> (N, 4) interpolator values at light-space points P and light-space view directions,
+    computed in fp32 as the vertex stage and interpolators would (and as the render kernel does)."""
+    P = np.asarray(P, np.float32)
+    x, y, z = P[:, 0], P[:, 1], P[:, 2]
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    it = {k: np.asarray(v, np.float32) for k, v in lc.interp.items() if not isinstance(v, int)}
+    f = lc.features
+    out = {"P": np.stack([x, y, z, one], 1)}
+    vw = np.asarray(view, np.float32)
+    w = np.zeros_like(x) if par_cos is None else np.asarray(par_cos, np.float32)
+    out["VIEW"] = np.stack([vw[:, 0], vw[:, 1], vw[:, 2], w], 1)
+    cs = it["cookie_scale"]
+    if f.parallel:
+        out["PC"] = np.stack([0.5 + x * cs[0], 0.5 - y * cs[1], zero, one], 1)
+    else:
+        out["PC"] = np.stack([0.5 * z + x * cs[0], 0.5 * z - y * cs[1], zero, z], 1)
+    ns, no = it["noise_scale"], it["noise_offset"]
+    out["PN"] = np.stack([x * ns + no[0], y * ns + no[1], zero, one], 1)
+    st, sp = it["sm_tex"], it["sm_par"]
+    tx = st[0] * x + st[1] * z
+    ty = st[2] * y + st[3] * z
+    res = np.float32(lc.interp["sm_res"])
+    if f.parallel:
+        X, Y = tx + sp[0], ty + sp[1]
+        out["PS"] = np.stack([X, Y, zero, one], 1)
+        out["PSN"] = np.stack([(X + 0.5) / res, (Y + 0.5) / res, zero, one], 1)
+    else:
+        out["PS"] = np.stack([tx, ty, zero, z], 1)
+        out["PSN"] = np.stack([(tx + 0.5 * z) / res, (ty + 0.5 * z) / res, zero, z], 1)
+    for k, b in enumerate(lc.blockers):
+        rot, org = np.asarray(b["rot"], np.float32), np.asarray(b["org"], np.float32)
+        pb = P @ rot.T + org
+        out[f"PB{k}"] = np.concatenate([pb, one[:, None]], 1)
+        flat = np.stack([x, y, zero], 1)
+        out[f"PBSRC{k}P"] = np.concatenate([flat @ rot.T + org, one[:, None]], 1)
+    return out
+
+
+def textures_for(lc: LightConstants, listing: Listing) -> dict:
+    tex = lc.textures
+    out = {}
+    for idx, sym in listing.samplers.items():
+        if sym == "S_COOKIE":
+            wrap = "wrap" if lc.interp["cookie_wrap"] else "clamp"
+            out[idx] = Texture(np.asarray(tex["cookie"], np.float64), "bilinear", wrap)
+        elif sym == "S_NOISE":
+            out[idx] = Texture(np.asarray(tex["noise"], np.float64), "bilinear", "wrap")
+        elif sym == "S_SHADOW":
+            d = tex["shadow"]
+            d = d.numpy() if hasattr(d, "numpy") else np.asarray(d)
+            atlas = d.reshape(-1, d.shape[-1])  # omni: the six faces stacked
+            out[idx] = Texture(atlas.astype(np.float64), "point", "clamp")
+    return out
+
+
+def bind(listing: Listing, lc: LightConstants, medium_consts: dict, P, view, par_cos=None):
+    """(inputs, constants, samplers) for the interpreter."""
+    vals = interpolated_inputs(lc, P, view, par_cos)
+    consts = constant_values(lc, medium_consts)
+    inputs = {reg: vals[sym] for reg, sym in listing.inputs.items()}
+    constants = {idx: consts[sym] for idx, sym in listing.constants.items()}
+    return inputs, constants, textures_for(lc, listing)
+
+
+# --------------------------------------------------------------------------------------------------
+# the seed talk's named listings
+# --------------------------------------------------------------------------------------------------
+
+NAMED = ("clip_superellipse_straight", "clip_superellipse_vectorized", "spotlight_volume")
+
+
+def named(name: str) -> Program:
+    if name not in NAMED:
+        raise KeyError(name)
+    return parse(_read(name + ".ps"), name)
+
+
+def named_constants(name: str, light) -> dict:
+    """Constant registers of a named listing for a light's controls (host-side precompute)."""
+    a, b, A, B, rnd = light.width, light.height, light.outer_width, light.outer_height, light.roundness
+    n = 2.0 / rnd
+    if name == "clip_superellipse_straight":
+        return {0: (a, b, A, B), 1: (rnd, 0.0, 0.0, 0.0)}
+    if name == "clip_superellipse_vectorized":
+        return {0: (a, A, B, b), 1: (n, -1.0 / n, 0.0, 0.0)}
+    if name == "spotlight_volume":
+        e0n, e1n = max(light.cuton - light.nearedge, 0.0), light.cuton
+        inv_n = 1.0 / (e1n - e0n)
+        inv_f = 1.0 / light.faredge
+        return {0: (inv_n, inv_f, 0.0, 0.0), 1: (-e0n * inv_n, -light.cutoff * inv_f, 0.0, 0.0),
+                2: (a, A, B, b), 3: (n, -1.0 / n, 0.0, 0.0)}
+    raise KeyError(name)
+
+
+def list_names(extra: list | None = None) -> list:
+    return list(NAMED) + list(extra or [])
+
+
+__all__ = ["compose", "bind", "named", "named_constants", "NAMED", "Listing", "list_names", "listing_name"]
