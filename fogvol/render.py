@@ -53,6 +53,7 @@ class View:
 class LightFrame:
     x0: int  # scissor origin of this launch
     y0: int
+    slot: int  # this launch's row of the per-plane counters (CPU launches run concurrently)
     origin: wp.vec3  # camera position in light space
     dir_f: wp.vec3  # light-space ray direction per unit view depth = dir_f + sx dir_x + sy dir_y
     dir_x: wp.vec3
@@ -210,7 +211,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                     normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
-                    counts: wp.array(dtype=int), bounds: wp.array(dtype=float)):
+                    counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float)):
         ty_, tx_ = wp.tid()
         px = tx_ + fr.x0
         py = ty_ + fr.y0
@@ -257,19 +258,25 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
             k_ras = wp.min(int(wp.floor((s1 - fr.start) * inv - j)), nk - 1)
             k_hi = k_ras
             if cut:
-                k_hi = wp.min(int(wp.floor((s_surf - fr.start) * inv - j)), nk - 1)
-                if bounds[k_hi] + j * (bounds[k_hi + 1] - bounds[k_hi]) >= s_surf:
-                    k_hi = k_hi - 1
+                # the depth test compares the sample itself with the depth buffer: settle the
+                # estimate's rounding against the actual sample depths
+                k_hi = wp.clamp(int(wp.floor((s_surf - fr.start) * inv - j)), -1, k_ras)
+                if k_hi + 1 <= k_ras:
+                    if bounds[k_hi + 1] + j * (bounds[k_hi + 2] - bounds[k_hi + 1]) < s_surf:
+                        k_hi = k_hi + 1
+                if k_hi >= 0:
+                    if bounds[k_hi] + j * (bounds[k_hi + 1] - bounds[k_hi]) >= s_surf:
+                        k_hi = k_hi - 1
         if k_ras >= k_lo:
             fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
             if wp.static(stats):
-                wp.atomic_add(counts, k_lo, 1)
-                wp.atomic_add(counts, k_ras + 1, -1)
+                wp.atomic_add(counts, fr.slot, k_lo, 1)
+                wp.atomic_add(counts, fr.slot, k_ras + 1, -1)
         if k_hi >= k_lo:
             shaded[py, px] = shaded[py, px] + float(k_hi - k_lo + 1)
             if wp.static(stats):
-                wp.atomic_add(counts, nk + 1 + k_lo, 1)
-                wp.atomic_add(counts, nk + 1 + k_hi + 1, -1)
+                wp.atomic_add(counts, fr.slot, nk + 1 + k_lo, 1)
+                wp.atomic_add(counts, fr.slot, nk + 1 + k_hi + 1, -1)
             # uniform slabs share one transmittance and weight; the last may end at the surface
             ds_u = fr.spacing * lr
             T_u = wp.exp(-fr.sigma_t * ds_u)
@@ -426,6 +433,7 @@ class Renderer:
             self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._pool = ThreadPoolExecutor(self.threads) if self.device.is_cpu and self.threads > 1 else None
         self._loaded: set = set()
+        self.bands = self.threads * 8 if self._pool is not None else 1
 
     def close(self):
         if self._pool is not None:
@@ -451,16 +459,16 @@ class Renderer:
         h = y1 - y0
         w = x1 - x0
         if self._pool is None or h < 2 * self.threads:
-            wp.launch(kernel, dim=(h, w), inputs=make_inputs(x0, y0), device=self.device)
+            wp.launch(kernel, dim=(h, w), inputs=make_inputs(x0, y0, 0), device=self.device)
             return
         # more bands than threads: light volumes are uneven on screen
-        bands = min(h, self.threads * 8)
+        bands = min(h, self.bands)
         edges = np.linspace(y0, y1, bands + 1).astype(int)
 
         def run(b):
             ya, yb = edges[b], edges[b + 1]
             if yb > ya:
-                wp.launch(kernel, dim=(yb - ya, w), inputs=make_inputs(x0, ya), device=self.device)
+                wp.launch(kernel, dim=(yb - ya, w), inputs=make_inputs(x0, ya, b), device=self.device)
 
         first = 0
         if kernel not in self._loaded:
@@ -488,6 +496,34 @@ class Renderer:
         fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
         return fr
 
+    def primary(self):
+        """Primary rays: the depth buffer, normals and albedo as device arrays."""
+        cam = self.scene.camera
+        W, H = cam.width, cam.height
+        dev = self.device
+        view = self._view()
+        depth = wp.empty((H, W), dtype=float, device=dev)
+        normal = wp.empty((H, W), dtype=wp.vec3, device=dev)
+        albedo = wp.empty((H, W), dtype=wp.vec3, device=dev)
+        mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
+        self._launch_tiled(primary_rays, (0, 0, W, H), lambda ox, oy, band: [
+            view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
+        return depth, normal, albedo
+
+    def planes_for(self, light: Uberlight, depth, planes: int, placement: str):
+        """The light's footprint and its planes: through its volume inside the camera frustum and in
+        front of the farthest surface seen inside its scissor (None when nothing of it is visible)."""
+        cam = self.scene.camera
+        fp = PL.footprint(light, cam)
+        if not fp.visible:
+            return fp, None
+        x0, y0, x1, y1 = fp.rect
+        far = wp.zeros(1, dtype=float, device=self.device)
+        wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, far], device=self.device)
+        kind = PL.placement_for(light, placement)
+        focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
+        return fp, PL.place_planes(fp, planes, float(far.numpy()[0]), kind, focus)
+
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
                jitter: bool | None = None, placement: str | None = None, stats: bool = False,
@@ -506,12 +542,7 @@ class Renderer:
         W, H = cam.width, cam.height
         dev = self.device
         view = self._view()
-        depth = wp.empty((H, W), dtype=float, device=dev)
-        normal = wp.empty((H, W), dtype=wp.vec3, device=dev)
-        albedo = wp.empty((H, W), dtype=wp.vec3, device=dev)
-        mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
-        self._launch_tiled(primary_rays, (0, 0, W, H), lambda ox, oy: [
-            view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
+        depth, normal, albedo = self.primary()
         fog = wp.zeros((H, W), dtype=wp.vec3, device=dev)
         surf = wp.zeros((H, W), dtype=wp.vec3, device=dev)
         fill = wp.zeros((H, W), dtype=float, device=dev)
@@ -519,15 +550,7 @@ class Renderer:
         totals = wp.zeros(2, dtype=wp.float64, device=dev)
         light_stats = []
         for light in sc.lights:
-            fp = PL.footprint(light, cam)
-            if not fp.visible:
-                continue
-            x0, y0, x1, y1 = fp.rect
-            far = wp.zeros(1, dtype=float, device=dev)
-            wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, far], device=dev)
-            kind = PL.placement_for(light, placement)
-            focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
-            ps = PL.place_planes(fp, planes, float(far.numpy()[0]), kind, focus)
+            fp, ps = self.planes_for(light, depth, planes, placement)
             if ps is None:
                 continue
             F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
@@ -535,14 +558,14 @@ class Renderer:
             lp = to_params(light, light_constants(light, F, sm), dev)
             fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
             kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
-            counts = wp.zeros(2 * planes + 2 if stats else 1, dtype=int, device=dev)
+            counts = wp.zeros((self.bands if stats else 1, 2 * planes + 2 if stats else 1), dtype=int, device=dev)
             bounds = wp.array(ps.bounds.astype(np.float32), dtype=float, device=dev)
 
-            def inputs(ox, oy, fr=fr, lp=lp, counts=counts, bounds=bounds):
+            def inputs(ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds):
                 tile = LightFrame()
                 for name in LightFrame.vars:
                     setattr(tile, name, getattr(fr, name))
-                tile.x0, tile.y0 = ox, oy
+                tile.x0, tile.y0, tile.slot = ox, oy, band
                 return [view, tile, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds]
 
             before = self._rect_totals(fill, shaded, fp.rect, totals)
@@ -552,7 +575,7 @@ class Renderer:
                             rect=fp.rect, fragments_rasterized=int(round(after[0] - before[0])),
                             fragments_shaded=int(round(after[1] - before[1])))
             if stats:
-                c = counts.numpy()
+                c = counts.numpy().sum(axis=0)
                 st.per_plane_rasterized = np.cumsum(c[:planes + 1])[:planes]
                 st.per_plane_shaded = np.cumsum(c[planes + 1:])[:planes]
             light_stats.append(st)

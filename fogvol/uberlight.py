@@ -104,6 +104,38 @@ class Features:
         return "+".join(parts)
 
 
+def features_from_name(name: str) -> tuple[Features, bool]:
+    """Invert ``listing_name``: 'uberlight:spot+rounded+...+fp24+hg' -> (Features, hg)."""
+    if not name.startswith("uberlight:"):
+        raise ValueError(f"{name!r} is not a listing name")
+    parts = name[len("uberlight:"):].split("+")
+    hg = parts[-1] == "hg"
+    if parts[-1] not in ("hg", "iso"):
+        raise ValueError(f"{name!r} must end in +hg or +iso")
+    parts = parts[:-1]
+    prec = parts.pop()
+    rounding = "nearest"
+    if prec.endswith("-trunc"):
+        prec, rounding = prec[:-6], "truncate"
+    if prec not in ("fp32", "fp24", "fp16") or not parts:
+        raise ValueError(f"bad precision in {name!r}")
+    kind = parts.pop(0)
+    kw = dict(omni=kind == "omni", parallel=kind == "spot-parallel", precision=prec, rounding=rounding)
+    if kind not in ("spot", "omni", "spot-parallel"):
+        raise ValueError(f"bad light type {kind!r}")
+    kw["rounded"] = not kw["omni"] and "square" not in parts
+    for p in parts:
+        if p in ("shear", "falloff", "beam", "cookie", "noise"):
+            kw[p] = True
+        elif p.startswith("shadow-"):
+            kw["shadow"] = p[len("shadow-"):]
+        elif p.startswith("blockers"):
+            kw["blockers"] = (True,) * int(p[len("blockers"):])
+        elif p not in ("rounded", "square"):
+            raise ValueError(f"unknown feature {p!r}")
+    return Features(**kw), hg
+
+
 def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "nearest",
                 shadow: bool = True, full: bool = False) -> Features:
     """The smallest feature set that renders ``light`` exactly as the full kernel would."""

@@ -245,15 +245,15 @@ def test_every_listing_parses_runs_and_agrees_with_the_warp_shader(kw, shadow):
 def test_leaving_a_feature_out_lowers_the_counted_cycles():
     full = dict(falloff=2.0, beamdistribution=2.0, shearx=0.1, noiseamp=0.5, cookie=np.ones((2, 2, 3), np.float32))
     base = fv.Uberlight(**full)
-    cycles = count(compose(features_of(base, "fp24"), True).program)["r3x0_cycles"]
+    cycles = count(compose(features_of(base, "fp24", shadow=False), True).program)["r3x0_cycles"]
     for off in (dict(falloff=0.0), dict(beamdistribution=0.0), dict(noiseamp=0.0), dict(cookie=None),
                 dict(roundness=0.0)):
-        c = count(compose(features_of(base.replace(**off), "fp24"), True).program)["r3x0_cycles"]
+        c = count(compose(features_of(base.replace(**off), "fp24", shadow=False), True).program)["r3x0_cycles"]
         assert c < cycles, off
     # shear turns the projection's mul into a mad: no cycle, one constant register
-    no_shear = count(compose(features_of(base.replace(shearx=0.0), "fp24"), True).program)
-    with_shear = count(compose(features_of(base, "fp24"), True).program)
+    no_shear = count(compose(features_of(base.replace(shearx=0.0), "fp24", shadow=False), True).program)
+    with_shear = count(compose(features_of(base, "fp24", shadow=False), True).program)
     assert no_shear["r3x0_cycles"] == cycles and no_shear["constants"] == with_shear["constants"] - 1
-    assert count(compose(features_of(base, "fp24"), False).program)["r3x0_cycles"] < cycles  # isotropic phase
+    assert count(compose(features_of(base, "fp24", shadow=False), False).program)["r3x0_cycles"] < cycles  # isotropic phase
     with_shadow = count(compose(features_of(base, "fp24", shadow=True), True).program)
     assert with_shadow["r3x0_cycles"] > cycles and with_shadow["ps20_tex_slots"] == 6

@@ -1,0 +1,145 @@
+"""Per-plane, per-frame cost of a scene on a ps_2_0 / R3x0 part.
+
+For every light and sampling plane: the plane's polygon (the camera frustum's slice at its view
+depth, clipped to the light's six clip planes), the fragments it rasterizes (pixel centres inside
+the polygon, the hardware's coverage rule), those the depth test rejects (the plane lies behind
+the depth buffer) and those it shades; each shaded fragment costs the light's listing's R3x0
+cycles, its texture fetches and one blend.
+
+Predicted frame time on a part with ``pipes`` pixel pipelines at ``clock_hz``:
+
+    t = sum over lights and planes of  (shaded * max(alu_cycles, tex_fetches, 1) + rejected * z_cost)
+        / (pipes * clock_hz)
+
+ALU words and texture fetches overlap (separate units, latency hidden across the quads in
+flight), so a fragment costs the larger of the two, and at least one clock: the pipe's fill rate
+(8 x 325 MHz = 2.6 Gpix/s on the Radeon 9700 Pro). A rejected fragment costs ``z_cost`` clocks of
+early-z (1 by default, no hierarchical Z); blending is overlapped with shading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .. import planes as PL
+from ..scene import Scene
+from ..uberlight import features_of
+from .counts import count
+from .listings import compose
+
+
+@dataclass
+class Part:
+    name: str = "R300 (Radeon 9700 Pro)"
+    pipes: int = 8
+    clock_hz: float = 325e6
+    z_cost: float = 1.0
+
+    @property
+    def fill_rate(self) -> float:
+        return self.pipes * self.clock_hz
+
+
+@dataclass
+class PlaneCost:
+    index: int
+    depth: float
+    area: float  # polygon area, pixels
+    rasterized: int
+    rejected: int
+    shaded: int
+    edge_pixels: int  # pixels the polygon's boundary crosses (the coverage rule decides them)
+    alu_cycles: int
+    tex_fetches: int
+    blends: int
+
+
+@dataclass
+class LightCost:
+    listing: str
+    counts: dict
+    planes: list = field(default_factory=list)
+
+    def total(self, key: str) -> int:
+        return int(sum(getattr(p, key) for p in self.planes))
+
+
+@dataclass
+class FrameCost:
+    part: Part
+    lights: list
+    seconds: float
+
+    @property
+    def totals(self) -> dict:
+        keys = ("rasterized", "rejected", "shaded", "alu_cycles", "tex_fetches", "blends")
+        return {k: sum(l.total(k) for l in self.lights) for k in keys}
+
+    def as_dict(self) -> dict:
+        return dict(part=asdict(self.part), predicted_seconds=self.seconds, totals=self.totals,
+                    lights=[dict(listing=l.listing, counts=l.counts, planes=[asdict(p) for p in l.planes])
+                            for l in self.lights])
+
+
+def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
+    """(area, rasterized, shaded, edge pixels) of the plane at view depth z against a depth buffer."""
+    poly = PL.plane_polygon(fp, cam, float(z))
+    if len(poly) < 3:
+        return 0.0, 0, 0, 0
+    rows, first, last = PL.rasterize_rows(poly, cam.width, cam.height)
+    if len(rows) == 0:
+        return PL.polygon_area(poly), 0, 0, 0
+    cols = np.arange(cam.width)
+    cover = (cols[None, :] >= first[:, None]) & (cols[None, :] <= last[:, None])
+    in_front = depth[rows] > z  # z and the depth buffer both fp32, as in the kernel
+    rasterized = int(cover.sum())
+    shaded = int((cover & in_front).sum())
+    x0, x1 = poly[:, 0].min(), poly[:, 0].max()
+    y0, y1 = poly[:, 1].min(), poly[:, 1].max()
+    edge = int(2 * (np.ceil(x1 - x0) + np.ceil(y1 - y0)) + 4)
+    return PL.polygon_area(poly), rasterized, shaded, edge
+
+
+def frame_cost(scene: Scene, depth: np.ndarray, plane_sets: dict, precision: str = "fp24",
+               part: Part | None = None, shadows: bool = True) -> FrameCost:
+    """Cost of one frame. ``plane_sets`` maps light index -> (footprint, PlaneSet) as the renderer
+    placed them; ``depth`` is the frame's depth buffer (view depth per pixel)."""
+    part = part or Part()
+    cam = scene.camera
+    hg = scene.medium.g != 0.0
+    lights, clocks = [], 0.0
+    for i, light in enumerate(scene.lights):
+        fp, ps = plane_sets.get(i, (None, None))
+        if ps is None:
+            continue
+        F = features_of(light, precision, shadow=shadows)
+        lst = compose(F, hg)
+        c = count(lst.program)
+        cyc, tex = c["r3x0_cycles"], c["ps20_tex_slots"]
+        lc = LightCost(listing=lst.name, counts=c)
+        # the kernel's plane depths: fp32 slab bounds, sample halfway (see fogvol.render)
+        b = ps.bounds.astype(np.float32)
+        depths = b[:-1] + np.float32(0.5) * (b[1:] - b[:-1])
+        for k, z in enumerate(depths):
+            area, ras, shd, edge = plane_fill(fp, cam, z, depth)
+            lc.planes.append(PlaneCost(k, float(z), area, ras, ras - shd, shd, edge, shd * cyc, shd * tex, shd))
+            clocks += shd * max(cyc, tex, 1) + (ras - shd) * part.z_cost
+        lights.append(lc)
+    return FrameCost(part=part, lights=lights, seconds=clocks / part.fill_rate)
+
+
+def scene_cost(scene: Scene, precision: str = "fp24", planes: int | None = None, part: Part | None = None,
+               device: str = "cpu") -> FrameCost:
+    """Place the planes as the renderer does (its primary rays give the depth buffer) and cost them."""
+    from ..render import Renderer
+
+    R = Renderer(scene, device=device)
+    try:
+        depth, _, _ = R.primary()
+        n = planes or scene.render.planes
+        sets = {i: R.planes_for(l, depth, n, scene.render.placement) for i, l in enumerate(scene.lights)}
+        return frame_cost(scene, depth.numpy(), sets, precision, part, shadows=R.has_mesh)
+    finally:
+        R.close()

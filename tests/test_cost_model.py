@@ -1,0 +1,83 @@
+"""Per-plane fill and frame cost: the model against the renderer's own fragment counters, the
+frame-time formula against the part's published fill rate, and `fogvol cost`."""
+
+import json
+
+import numpy as np
+import pytest
+
+import fogvol as fv
+from fogvol.cost.model import Part, frame_cost, scene_cost
+from fogvol.render import Renderer
+from conftest import DEFAULT_SCENES, run_cli, scene_path, small
+
+
+@pytest.mark.parametrize("name", DEFAULT_SCENES)
+def test_model_fill_matches_the_fragments_the_renderer_shades(name):
+    sc = small(fv.load_scene(scene_path(name)), 160, 90)
+    fc = scene_cost(sc, planes=48)
+    r = Renderer(sc).render(planes=48, stats=True)
+    assert len(fc.lights) == len(r.lights)
+    for model, measured in zip(fc.lights, r.lights):
+        ras = np.array([p.rasterized for p in model.planes])
+        shd = np.array([p.shaded for p in model.planes])
+        edge = np.array([p.edge_pixels for p in model.planes])
+        assert np.all(np.abs(ras - measured.per_plane_rasterized) <= edge)
+        assert np.all(np.abs(shd - measured.per_plane_shaded) <= edge)
+        assert abs(int(shd.sum()) - measured.fragments_shaded) <= 0.001 * measured.fragments_shaded + 10
+        for p in model.planes:  # a clipped polygon's pixel-centre count is its area, up to its boundary
+            assert abs(p.rasterized - p.area) <= p.edge_pixels
+
+
+def test_frame_time_formula_and_the_published_fill_rate():
+    part = Part()
+    assert part.fill_rate == pytest.approx(2.6e9)  # 8 pipes x 325 MHz: the 9700 Pro's 2.6 Gpix/s
+    sc = small(fv.load_scene(scene_path("stage_spot")), 160, 90)
+    fc = scene_cost(sc, planes=32)
+    t = fc.totals
+    lc = fc.lights[0]
+    cyc = max(lc.counts["r3x0_cycles"], lc.counts["ps20_tex_slots"], 1)
+    want = (t["shaded"] * cyc + t["rejected"] * part.z_cost) / part.fill_rate
+    assert fc.seconds == pytest.approx(want)
+    assert t["alu_cycles"] == t["shaded"] * lc.counts["r3x0_cycles"] and t["blends"] == t["shaded"]
+    # a part twice as wide is twice as fast
+    assert scene_cost(sc, planes=32, part=Part(pipes=16)).seconds == pytest.approx(fc.seconds / 2)
+
+
+def test_plain_polygon_fill_by_hand():
+    # a spot straight down the view axis: its cross-section at depth z is a square of half-side A z
+    cam = fv.Camera(position=(0, 0, 0), look_at=(0, 0, -1), fov=90, resolution=(100, 100), near=0.1, far=100)
+    light = fv.Uberlight(position=(0, 0, 0), aim=(0, 0, -1), width=0.2, height=0.2, wedge=0.0, hedge=0.0,
+                         roundness=0.0, cuton=0.5, cutoff=10)
+    sc = fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.1, sigma_a=0.0), lights=[light])
+    from fogvol import planes as PL
+
+    fp = PL.footprint(light, cam)
+    ps = PL.place_planes(fp, 4, cam.far)
+    fc = frame_cost(sc, np.full((100, 100), cam.far, np.float32), {0: (fp, ps)}, shadows=False)
+    for p in fc.lights[0].planes:
+        # tan(45 deg) = 1: the square spans 0.2 of the half-screen, i.e. 20 x 20 pixels at any depth
+        assert p.area == pytest.approx(400.0, rel=1e-6)
+        assert p.rasterized == 400 and p.rejected == 0
+
+
+def test_cli_cost(tmp_path):
+    r = run_cli("cost", "--list", scene_path("stage_spot"))
+    assert r.returncode == 0
+    names = r.stdout.split()
+    assert names[:3] == ["clip_superellipse_straight", "clip_superellipse_vectorized", "spotlight_volume"]
+    assert any(n.startswith("uberlight:spot+rounded") for n in names)
+    for name in names:
+        r = run_cli("cost", "--listing", name, "--json")
+        assert r.returncode == 0, r.stderr
+        c = json.loads(r.stdout)
+        for key in ("ps20_alu_slots", "ps20_tex_slots", "r3x0_cycles", "fits_ps20"):
+            assert key in c
+    r = run_cli("cost", scene_path("stage_spot"), "--resolution", "80x45", "--planes", "12", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert len(doc["lights"][0]["planes"]) == 12 and doc["predicted_seconds"] > 0
+    r = run_cli("cost", scene_path("stage_spot"), "--resolution", "80x45", "--planes", "12")
+    assert r.returncode == 0 and "predicted on 8 pipes at 325 MHz" in r.stdout
+    r = run_cli("cost", "--listing", "nonsense")
+    assert r.returncode != 0 and "--listing = 'nonsense'" in r.stderr
