@@ -54,18 +54,24 @@ def halfspaces_in_camera(light: Uberlight, cam: Camera) -> np.ndarray:
     return h / np.linalg.norm(h[:, :3], axis=1, keepdims=True)
 
 
+_TRIPLES: dict = {}
+
+
 def polyhedron_vertices(h: np.ndarray) -> np.ndarray:
     """Vertices of the bounded convex polyhedron {p: h . (p, 1) <= 0} (rows of h normalised)."""
-    pts = []
-    for i, j, k in itertools.combinations(range(len(h)), 3):
-        a = h[[i, j, k], :3]
-        if abs(np.linalg.det(a)) < 1e-12:
-            continue
-        p = np.linalg.solve(a, -h[[i, j, k], 3])
-        scale = 1.0 + np.abs(p).max()
-        if np.all(h[:, :3] @ p + h[:, 3] <= 1e-9 * scale):
-            pts.append(p)
-    return np.array(pts) if pts else np.zeros((0, 3))
+    n = len(h)
+    if n not in _TRIPLES:
+        _TRIPLES[n] = np.array(list(itertools.combinations(range(n), 3)))
+    idx = _TRIPLES[n]
+    a = h[idx, :3]  # (T, 3, 3): every triple of planes
+    rhs = -h[idx, 3]
+    ok = np.abs(np.linalg.det(a)) > 1e-12
+    if not np.any(ok):
+        return np.zeros((0, 3))
+    p = np.linalg.solve(a[ok], rhs[ok][..., None])[..., 0]
+    scale = 1.0 + np.abs(p).max(axis=1)
+    inside = np.all(p @ h[:, :3].T + h[:, 3] <= 1e-9 * scale[:, None], axis=1)
+    return p[inside]
 
 
 @dataclass

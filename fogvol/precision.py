@@ -125,14 +125,14 @@ def unit_roundoff(precision: str, mode: str = "nearest") -> float:
 # Modules that use them must compile with fuse_fp=False: an FMA contraction would break the split.
 # --------------------------------------------------------------------------------------------------
 
-@wp.func
+@wp.func(inline=True)
 def _split(x: float, c: float):
     # Veltkamp: rounds x to (24 - log2(c - 1)) significant bits, to nearest, ties to even
     t = x * c
     return t - (t - x)
 
 
-@wp.func
+@wp.func(inline=True)
 def _binade(a: float):
     # largest power of two <= a (a > 0 and normal)
     p = _split(a, 8388609.0)
@@ -147,12 +147,12 @@ _MAX16 = wp.constant(MAX16)
 _MIN16 = wp.constant(MIN16)
 
 
-@wp.func
+@wp.func(inline=True)
 def rnd_fp32(x: float):
     return x
 
 
-@wp.func
+@wp.func(inline=True)
 def rnd_fp24(x: float):
     v = wp.clamp(x, -_MAX24, _MAX24)
     r = _split(v, 129.0)
@@ -161,7 +161,7 @@ def rnd_fp24(x: float):
     return r
 
 
-@wp.func
+@wp.func(inline=True)
 def rnd_fp24_trunc(x: float):
     v = wp.clamp(x, -_MAX24, _MAX24)
     r = _split(v, 129.0)
@@ -173,7 +173,7 @@ def rnd_fp24_trunc(x: float):
     return r
 
 
-@wp.func
+@wp.func(inline=True)
 def rnd_fp16(x: float):
     v = wp.clamp(x, -_MAX16, _MAX16)
     r = float(0.0)
@@ -185,7 +185,7 @@ def rnd_fp16(x: float):
     return r
 
 
-@wp.func
+@wp.func(inline=True)
 def rnd_fp16_trunc(x: float):
     v = wp.clamp(x, -_MAX16, _MAX16)
     a = wp.abs(v)
@@ -235,93 +235,93 @@ class ShaderOps:
         R = warp_rounder(precision, mode)
         self.precision, self.mode, self.round = precision, mode, R
 
-        @wp.func
+        @wp.func(inline=True)
         def add(a: float, b: float):
             return R(a + b)
 
-        @wp.func
+        @wp.func(inline=True)
         def sub(a: float, b: float):
             return R(a - b)
 
-        @wp.func
+        @wp.func(inline=True)
         def mul(a: float, b: float):
             return R(a * b)
 
-        @wp.func
+        @wp.func(inline=True)
         def mad(a: float, b: float, c: float):
             return R(a * b + c)
 
-        @wp.func
+        @wp.func(inline=True)
         def rcp(a: float):
             return R(1.0 / a)
 
-        @wp.func
+        @wp.func(inline=True)
         def rsq(a: float):
             return R(1.0 / wp.sqrt(wp.abs(a)))
 
-        @wp.func
+        @wp.func(inline=True)
         def ex2(a: float):
             return R(exp2(a))
 
-        @wp.func
+        @wp.func(inline=True)
         def lg2(a: float):
             return R(wp.log2(wp.abs(a)))
 
-        @wp.func
+        @wp.func(inline=True)
         def pow_(a: float, b: float):
             return ex2(mul(lg2(a), b))
 
-        @wp.func
+        @wp.func(inline=True)
         def mn(a: float, b: float):
             return wp.min(a, b)
 
-        @wp.func
+        @wp.func(inline=True)
         def mx(a: float, b: float):
             return wp.max(a, b)
 
-        @wp.func
+        @wp.func(inline=True)
         def sat(a: float):
             return wp.clamp(a, 0.0, 1.0)
 
-        @wp.func
+        @wp.func(inline=True)
         def cmp(a: float, b: float, c: float):
             # ps_2_0 cmp: a >= 0 ? b : c
             return wp.where(a >= 0.0, b, c)
 
-        @wp.func
+        @wp.func(inline=True)
         def lrp(t: float, a: float, b: float):
             # ps_2_0 lrp: t * a + (1 - t) * b, one instruction
             return R(t * a + (1.0 - t) * b)
 
-        @wp.func
+        @wp.func(inline=True)
         def frc(a: float):
             return R(a - wp.floor(a))
 
-        @wp.func
+        @wp.func(inline=True)
         def dp3(a: wp.vec3, b: wp.vec3):
             return R(wp.dot(a, b))
 
-        @wp.func
+        @wp.func(inline=True)
         def r3(a: wp.vec3):
             return wp.vec3(R(a[0]), R(a[1]), R(a[2]))
 
-        @wp.func
+        @wp.func(inline=True)
         def mul3(a: wp.vec3, b: wp.vec3):
             return r3(wp.cw_mul(a, b))
 
-        @wp.func
+        @wp.func(inline=True)
         def scl3(a: wp.vec3, s: float):
             return r3(a * s)
 
-        @wp.func
+        @wp.func(inline=True)
         def add3(a: wp.vec3, b: wp.vec3):
             return r3(a + b)
 
-        @wp.func
+        @wp.func(inline=True)
         def sub3(a: wp.vec3, b: wp.vec3):
             return r3(a - b)
 
-        @wp.func
+        @wp.func(inline=True)
         def lrp3(t: float, a: wp.vec3, b: wp.vec3):
             return r3(t * a + (1.0 - t) * b)
 

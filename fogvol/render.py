@@ -80,7 +80,7 @@ class LightFrame:
     footprint: wp.vec2  # shadow texel footprint: per unit distance, constant (surface normal offset)
 
 
-@wp.func
+@wp.func(inline=True)
 def slab_weight(x: float, ds: float, T: float):
     # ds (1 - exp(-x)) / x with x = sigma_t ds, T = exp(-x): finite as x -> 0 and as x -> inf
     if x < 1.0e-4:
@@ -88,7 +88,7 @@ def slab_weight(x: float, ds: float, T: float):
     return ds * (1.0 - T) / x
 
 
-@wp.func
+@wp.func(inline=True)
 def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
     # smallest k in [0, n] whose plane sample bounds[k] + j (bounds[k+1] - bounds[k]) is >= x
     lo = int(0)
@@ -102,7 +102,7 @@ def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
     return lo
 
 
-@wp.func
+@wp.func(inline=True)
 def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
     a = c[0] * v[0] + c[1] * v[1] + c[2] * v[2]
     lo = s0
@@ -116,7 +116,7 @@ def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
     return wp.vec2(lo, hi)
 
 
-@wp.func
+@wp.func(inline=True)
 def interleaved(px: int, py: int):
     v = 0.06711056 * float(px) + 0.00583715 * float(py)
     v = 52.9829189 * (v - wp.floor(v))
@@ -156,6 +156,21 @@ def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, f
 
 
 @wp.kernel(enable_backward=False, module="unique")
+def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float, fog: wp.array2d(dtype=wp.vec3),
+              surf: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float), beauty: wp.array2d(dtype=wp.vec3)):
+    ty_, tx_ = wp.tid()
+    px = tx_ + x0
+    py = ty_ + y0
+    c = fog[py, px] + surf[py, px]
+    if depth[py, px] >= view.far:  # the background lies beyond the far plane, seen through the fog
+        sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
+        sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
+        lr = wp.sqrt(sx * sx + sy * sy + 1.0)
+        c = c + background * wp.exp(-sigma_t * view.far * lr)
+    beauty[py, px] = c
+
+
+@wp.kernel(enable_backward=False, module="unique")
 def rect_sums(fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float), x0: int, y0: int, x1: int,
               out: wp.array(dtype=wp.float64)):
     j = wp.tid() + y0
@@ -187,7 +202,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
     parallel_static = F.parallel
     full = F.full
 
-    @wp.func
+    @wp.func(inline=True)
     def distance_and_cos(P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
         # distance from the light along its ray, and cos of the scattering angle
         if parallel != 0:
@@ -196,7 +211,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
         rs = rsq(r2)
         return wp.vec2(mul(r2, rs), mul(-dp3(P, dir_u), rs))
 
-    @wp.func
+    @wp.func(inline=True)
     def in_scatter(E: wp.vec3, P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
         dc = distance_and_cos(P, dir_u, fr, parallel)
         att = ex2(mul(dc[0], fr.att_log2))
@@ -296,8 +311,10 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                     w = slab_weight(fr.sigma_t * ds, ds, T)
                 s = b0 + j * (b1 - b0)
                 P = fr.origin + s * dl
-                S = in_scatter(light(P, lp), P, dir_u, fr, parallel)
-                C = S * w + C * T
+                E = light(P, lp)
+                C = C * T
+                if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
+                    C = C + in_scatter(E, P, dir_u, fr, parallel) * w
             C = C * wp.exp(-fr.sigma_t * lr * bounds[k_lo])
             fog[py, px] = fog[py, px] + C
 
@@ -385,6 +402,7 @@ class LightStats:
     rect: tuple
     fragments_rasterized: int
     fragments_shaded: int
+    seconds: float = 0.0  # this light's pass: planes, shadow map, kernel
     per_plane_rasterized: np.ndarray | None = None
     per_plane_shaded: np.ndarray | None = None
 
@@ -527,9 +545,10 @@ class Renderer:
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
                jitter: bool | None = None, placement: str | None = None, stats: bool = False,
-               full: bool = False) -> RenderResult:
+               full: bool = False, to_host: bool = True) -> RenderResult:
         """Render one frame. ``stats`` adds per-plane fragment counters (a kernel variant);
-        ``full`` forces every light through the kernel with all features compiled in."""
+        ``full`` forces every light through the kernel with all features compiled in;
+        ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished."""
         t0 = time.perf_counter()
         sc = self.scene
         rs = sc.render
@@ -550,11 +569,14 @@ class Renderer:
         totals = wp.zeros(2, dtype=wp.float64, device=dev)
         light_stats = []
         for light in sc.lights:
+            t_light = time.perf_counter()
             fp, ps = self.planes_for(light, depth, planes, placement)
             if ps is None:
                 continue
             F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
-            sm = build_shadow_map(light, self.mesh, dev) if self.has_mesh and light.shadow.enabled else None
+            sm = None
+            if self.has_mesh and light.shadow.enabled:
+                sm = build_shadow_map(light, self.mesh, dev, pool=self._pool, bands=self.bands)
             lp = to_params(light, light_constants(light, F, sm), dev)
             fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
             kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
@@ -570,25 +592,27 @@ class Renderer:
 
             before = self._rect_totals(fill, shaded, fp.rect, totals)
             self._launch_tiled(kernel, fp.rect, inputs)
-            after = self._rect_totals(fill, shaded, fp.rect, totals)
+            after = self._rect_totals(fill, shaded, fp.rect, totals)  # reads back: the light's pass is done
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect, fragments_rasterized=int(round(after[0] - before[0])),
-                            fragments_shaded=int(round(after[1] - before[1])))
+                            fragments_shaded=int(round(after[1] - before[1])),
+                            seconds=time.perf_counter() - t_light)
             if stats:
                 c = counts.numpy().sum(axis=0)
                 st.per_plane_rasterized = np.cumsum(c[:planes + 1])[:planes]
                 st.per_plane_shaded = np.cumsum(c[planes + 1:])[:planes]
             light_stats.append(st)
-        fog_np, surf_np, depth_np = fog.numpy(), surf.numpy(), depth.numpy()
-        beauty = fog_np + surf_np
-        bg = np.asarray(rs.background, dtype=np.float32)
-        if np.any(bg > 0):
-            lr = np.linalg.norm(cam.pixel_directions(), axis=-1)
-            t_far = np.exp(-sc.medium.sigma_t * cam.far * lr)
-            beauty = beauty + np.where((depth_np >= cam.far)[..., None], bg * t_far[..., None], 0.0)
-        return RenderResult(beauty=beauty.astype(np.float32), fog=fog_np, surface=surf_np, depth=depth_np,
-                            fill=fill.numpy(), shaded=shaded.numpy(), seconds=time.perf_counter() - t0,
-                            planes=planes, precision=precision, lights=light_stats)
+        beauty = wp.empty((H, W), dtype=wp.vec3, device=dev)
+        bg = wp.vec3(*rs.background)
+        self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
+            view, ox, oy, bg, float(sc.medium.sigma_t), fog, surf, depth, beauty])
+        if to_host:
+            arrays = [a.numpy() for a in (beauty, fog, surf, depth, fill, shaded)]
+        else:
+            wp.synchronize_device(dev)
+            arrays = [beauty, fog, surf, depth, fill, shaded]
+        return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
+                            lights=light_stats)
 
     def _rect_totals(self, fill, shaded, rect, totals):
         x0, y0, x1, y1 = rect

@@ -65,10 +65,11 @@ def cube_direction(face: int, sc: float, tc: float):
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, shear: wp.vec2,
+def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, shear: wp.vec2, j0: int,
                 depth: wp.array3d(dtype=float)):
-    # mode 0: spot (radial), 1: parallel rays, 2: omni cube map
-    f, j, i = wp.tid()
+    # mode 0: spot (radial), 1: parallel rays, 2: omni cube map; j0: first row of this launch
+    f, jj, i = wp.tid()
+    j = jj + j0
     res = depth.shape[1]
     sc = 2.0 * (float(i) + 0.5) / float(res) - 1.0
     tc = 2.0 * (float(j) + 0.5) / float(res) - 1.0
@@ -97,8 +98,11 @@ def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, sh
     depth[f, j, i] = value
 
 
-def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False) -> ShadowMapData:
-    """Render ``light``'s shadow map against ``mesh`` (a wp.Mesh in world space) on ``device``."""
+def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False, pool=None,
+                     bands: int = 1) -> ShadowMapData:
+    """Render ``light``'s shadow map against ``mesh`` (a wp.Mesh in world space) on ``device``.
+
+    On the CPU, ``pool`` (a thread pool) runs ``bands`` row bands of the map concurrently."""
     res = light.shadow.resolution
     mapping, slope, offset, footprint = map_geometry(light)
     if light.type == "omni":
@@ -109,9 +113,17 @@ def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False) ->
         box = wp.vec4(light.shearx, light.outer_width, light.sheary, light.outer_height)
     depth = wp.empty((faces, res, res), dtype=float, device=device)
     m = np.asarray(light.to_world, dtype=np.float32)
-    wp.launch(_render_map, dim=(faces, res, res),
-              inputs=[mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary), depth],
-              device=device)
+    args = [mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary)]
+
+    def run(j0, j1):
+        wp.launch(_render_map, dim=(faces, j1 - j0, res), inputs=args + [j0, depth], device=device)
+
+    if pool is None or bands <= 1:
+        run(0, res)
+    else:
+        edges = np.linspace(0, res, bands + 1).astype(int)
+        run(edges[0], edges[1])  # the first launch loads the module; threads must not race on it
+        list(pool.map(lambda b: run(edges[b], edges[b + 1]), range(1, bands)))
     host = depth.numpy() if keep_host else None
     return ShadowMapData(depth=host, device_depth=depth, mapping=mapping, resolution=res,
                          slope=slope, offset=offset, footprint=footprint)

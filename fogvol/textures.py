@@ -21,7 +21,7 @@ NOISE_SEED = 2003  # the seed talk's year: the texture is the same on every run 
 _COORD_LIMIT = wp.constant(1.0e6)  # keeps float -> int conversion defined for wild coordinates
 
 
-@wp.func
+@wp.func(inline=True)
 def texel_index(i: int, n: int, wrap: int):
     if wrap != 0:
         r = i % n
@@ -31,12 +31,12 @@ def texel_index(i: int, n: int, wrap: int):
     return wp.clamp(i, 0, n - 1)
 
 
-@wp.func
+@wp.func(inline=True)
 def texel_coord(u: float, n: int):
     return wp.clamp(u, -_COORD_LIMIT, _COORD_LIMIT) * float(n) - 0.5
 
 
-@wp.func
+@wp.func(inline=True)
 def sample_scalar(tex: wp.array2d(dtype=float), u: float, v: float, wrap: int):
     h = tex.shape[0]
     w = tex.shape[1]
@@ -55,7 +55,7 @@ def sample_scalar(tex: wp.array2d(dtype=float), u: float, v: float, wrap: int):
     return top + fy * (bot - top)
 
 
-@wp.func
+@wp.func(inline=True)
 def sample_rgb(tex: wp.array2d(dtype=wp.vec3), u: float, v: float, wrap: int):
     h = tex.shape[0]
     w = tex.shape[1]

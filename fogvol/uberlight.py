@@ -171,6 +171,7 @@ class BlockerParams:
     inv_axes: wp.vec4  # 1/a, 1/b, 1/A, 1/B
     sq: wp.vec4  # square case: x/(A-a) - a/(A-a), y/(B-b) - b/(B-b)
     expo: wp.vec2  # n = 2/roundness, 1/n
+    clip_k: wp.vec2  # bounds for the superellipse's early outs (see clip_rounded)
     rounded: int
 
 
@@ -193,6 +194,8 @@ class LightParams:
     inv_axes: wp.vec4
     sq: wp.vec4
     expo: wp.vec2
+    clip_k: wp.vec2
+    shadow_black: int  # shadowcolor == 0: a fully occluded point is black
     fall_far: wp.vec2  # far = ex2(l * x + y), l = log2(r^2)
     fall_near: wp.vec4  # near = ex2(ex2(l * x + y) * z + w)
     fall_split: float  # l >= fall_split: far branch
@@ -213,7 +216,7 @@ class LightParams:
     sm_res: int
     cookie: wp.array2d(dtype=wp.vec3)
     noise: wp.array2d(dtype=float)
-    shadow: wp.array3d(dtype=float)
+    shadow: wp.array2d(dtype=float)  # (faces * res, res): an omni light's six faces stacked
     blockers: wp.array(dtype=BlockerParams)
 
 
@@ -234,6 +237,14 @@ def _superellipse_constants(a, b, A, B, roundness, big, top):
     sy = _smooth_coeffs(b, B, big, top)
     n = 2.0 / roundness if roundness >= SQUARE_ROUNDNESS else 2.0 / SQUARE_ROUNDNESS
     return inv_axes, (sx[0], sx[1], sy[0], sy[1]), (n, 1.0 / n)
+
+
+CLIP_MARGIN = 2.0**-6  # relative margin of the superellipse early outs, far above fp16's rounding
+
+
+def clip_bounds(expo) -> tuple[float, float]:
+    n = expo[0]
+    return (2.0 ** (1.0 / n) * (1.0 + CLIP_MARGIN), 1.0 - CLIP_MARGIN)
 
 
 def _falloff_constants(light: Uberlight, big: float):
@@ -301,6 +312,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         noise_offset=(scale * off[0], scale * off[1]),
         sm_res=shadow_map.resolution if shadow_map is not None else 1,
         cookie_wrap=int(light.cookiewrap == "wrap"),
+        clip_k=clip_bounds(expo),
     )
     res = float(interp["sm_res"])
     values["sm_k"] = (1.0 / res, 0.5 / res, 1.0 - 0.5 / res, 0.5 * res)
@@ -323,7 +335,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         cookie=cookie,
         noise=_NOISE() if light.noiseamp > 0 or features.full else np.full((1, 1), 0.5, np.float32),
         shadow=(shadow_map.device_depth if shadow_map.depth is None else shadow_map.depth)
-        if shadow_map is not None else np.full((1, 1, 1), 3.0e38, np.float32),
+        if shadow_map is not None else np.full((1, 1), 3.0e38, np.float32),
     )
     blockers = []
     for blk in light.blockers:
@@ -331,7 +343,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         b_inv, b_sq, b_expo = _superellipse_constants(blk.width, blk.height, blk.width + blk.wedge,
                                                       blk.height + blk.hedge, blk.roundness, big, top)
         blockers.append(dict(rot=m[:3, :3], org=m[:3, 3], src=m[:3, 3], inv_axes=b_inv, sq=b_sq, expo=b_expo,
-                             rounded=int(blk.roundness >= SQUARE_ROUNDNESS)))
+                             clip_k=clip_bounds(b_expo), rounded=int(blk.roundness >= SQUARE_ROUNDNESS)))
     return LightConstants(values=values, interp=interp, textures=textures, blockers=blockers, features=features)
 
 
@@ -382,6 +394,7 @@ def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
     p.shadow_nearest = int(light.shadow.filter == "nearest")
     p.nblockers = len(lc.blockers)
     p.cookie_wrap = int(light.cookiewrap == "wrap")
+    p.shadow_black = int(max(light.shadowcolor) == 0.0)
     for k, v in shader_constants(lc).items():
         setattr(p, k, _wp_value(v))
     for k, v in lc.interp.items():
@@ -393,7 +406,11 @@ def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
     p.cookie = wp.array(tex["cookie"], dtype=wp.vec3, device=device)
     p.noise = wp.array(tex["noise"], dtype=float, device=device)
     sm = tex["shadow"]
-    p.shadow = sm if isinstance(sm, wp.array) else wp.array(sm, dtype=float, device=device)
+    if isinstance(sm, wp.array):
+        p.shadow = sm.reshape((sm.shape[0] * sm.shape[1], sm.shape[2])) if sm.ndim == 3 else sm
+    else:
+        sm = np.asarray(sm, np.float32)
+        p.shadow = wp.array(sm.reshape(-1, sm.shape[-1]), dtype=float, device=device)
     rnd = lambda v: tuple(float(x) for x in round_to(np.asarray(v, np.float64), f.precision, f.rounding))  # noqa: E731
     blk = []
     for b in lc.blockers:
@@ -404,6 +421,7 @@ def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
         bp.inv_axes = wp.vec4(*rnd(b["inv_axes"]))
         bp.sq = wp.vec4(*rnd(b["sq"]))
         bp.expo = wp.vec2(*rnd(b["expo"]))
+        bp.clip_k = wp.vec2(*b["clip_k"])
         bp.rounded = b["rounded"]
         blk.append(bp)
     if not blk:
@@ -438,19 +456,26 @@ def light_function(F: Features):
     nblk = len(F.blockers)
     blk_rounded = {"rounded": 1, "square": 0, "mixed": -1}[F.blocker_shape]
 
-    @wp.func
+    @wp.func(inline=True)
     def smooth(t: float):
         # t in [0, 1] already saturated: t^2 (3 - 2t)
         return mul(mul(t, t), mad(t, -2.0, 3.0))
 
-    @wp.func
-    def clip_rounded(x: float, y: float, inv_axes: wp.vec4, expo: wp.vec2, tiny: float, eps: float):
+    @wp.func(inline=True)
+    def clip_rounded(x: float, y: float, inv_axes: wp.vec4, expo: wp.vec2, k: wp.vec2, tiny: float, eps: float):
         ui = mul(x, inv_axes[0])
         vi = mul(y, inv_axes[1])
         uo = mul(x, inv_axes[2])
         vo = mul(y, inv_axes[3])
         mi = mx(mx(ui, vi), tiny)
         mo = mx(mx(uo, vo), tiny)
+        # max(u, v) <= rho <= 2^(1/n) max(u, v): clearly inside the inner shape (clip exactly 0) or
+        # outside the outer one (exactly 1) needs no powers; k holds the bounds with a margin far
+        # above the rounding error, so the skipped path would give the same value
+        if mi * k[0] < 1.0:
+            return 0.0
+        if mo * k[1] > 1.0:
+            return 1.0
         wi = mul(mn(ui, vi), rcp(mi))
         wo = mul(mn(uo, vo), rcp(mo))
         rho_i = mul(mi, pw(add(pw(wi, expo[0]), 1.0), expo[1]))
@@ -459,14 +484,14 @@ def light_function(F: Features):
         den = mx(sub(rho_i, rho_o), eps)
         return smooth(sat(mul(num, rcp(den))))
 
-    @wp.func
+    @wp.func(inline=True)
     def keep_square(x: float, y: float, sq: wp.vec4):
         # 1 - clip of the square case: (1 - smoothstep(a, A, x)) (1 - smoothstep(b, B, y))
         sx = smooth(sat(mad(x, sq[0], sq[1])))
         sy = smooth(sat(mad(y, sq[2], sq[3])))
         return mul(sub(1.0, sx), sub(1.0, sy))
 
-    @wp.func
+    @wp.func(inline=True)
     def shadow_tap(lp: LightParams, face: int, u: float, v: float, dref: float):
         # one point-sampled texld (clamp addressing) and the depth compare; an omni light's faces
         # are one atlas of six stacked faces, addressed by v' = (v + face) / 6 as the shader does
@@ -478,10 +503,10 @@ def light_function(F: Features):
             rows = 6 * n
             vv = mul(add(v, float(face)), lp.sm_six)
         j = wp.clamp(int(wp.floor(wp.clamp(vv, -1.0, 2.0) * float(rows))), 0, rows - 1)
-        st = R(lp.shadow[j / n, j % n, i])
+        st = R(lp.shadow[j, i])
         return cmp(sub(st, dref), 1.0, 0.0)
 
-    @wp.func
+    @wp.func(inline=True)
     def shadow_pcf(lp: LightParams, face: int, X: float, Y: float, dref: float, omni: int, nearest: int):
         # 2x2 percentage-closer filter at texel-space (X, Y) (texel centres on integers)
         fx = frc(X)
@@ -506,7 +531,7 @@ def light_function(F: Features):
         bot = lrp(fx, l11, l01)
         return lrp(fy, bot, top)
 
-    @wp.func
+    @wp.func(inline=True)
     def cube_coords(lp: LightParams, P: wp.vec3):
         # the cube face and its texel-space coordinates, chosen with cmp as a ps_2_0 shader must
         ax = wp.abs(P[0])
@@ -527,7 +552,7 @@ def light_function(F: Features):
         Y = mad(mul(tc, ima), lp.sm_k[3], lp.sm_c)
         return wp.vec3(X, Y, face)
 
-    @wp.func
+    @wp.func(inline=True)
     def shadow_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int, nearest: int):
         dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
         face = int(-1)
@@ -551,7 +576,7 @@ def light_function(F: Features):
                 Y = mul(ty, w)
         return shadow_pcf(lp, face, X, Y, dref, omni, nearest)
 
-    @wp.func
+    @wp.func(inline=True)
     def shadow_nearest_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int):
         # one texld at the nearest texel; the texture unit addresses it in fp32
         dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
@@ -578,7 +603,7 @@ def light_function(F: Features):
         inv = 1.0 / float(lp.sm_res)
         return shadow_tap(lp, face, (wp.floor(X + 0.5) + 0.5) * inv, (wp.floor(Y + 0.5) + 0.5) * inv, dref)
 
-    @wp.func
+    @wp.func(inline=True)
     def blocker_factor(b: BlockerParams, P: wp.vec3, lp: LightParams, parallel: int, rounded: int):
         pb1 = b.rot * P + b.org
         pb2 = b.src
@@ -595,12 +620,12 @@ def light_function(F: Features):
         py = wp.abs(mad(-vy, k, pb1[1]))
         c = float(0.0)
         if rounded != 0:
-            c = clip_rounded(px, py, b.inv_axes, b.expo, lp.tiny, lp.eps)
+            c = clip_rounded(px, py, b.inv_axes, b.expo, b.clip_k, lp.tiny, lp.eps)
         else:
             c = sub(1.0, keep_square(px, py, b.sq))
         return cmp(mul(z1, z2), 1.0, c)
 
-    @wp.func
+    @wp.func(inline=True)
     def light(P: wp.vec3, lp: LightParams):
         omni = int(wp.static(1 if F.omni else 0))
         parallel = int(wp.static(1 if F.parallel else 0))
@@ -622,25 +647,36 @@ def light_function(F: Features):
         tn = smooth(sat(mad(d, lp.win[0], lp.win[1])))
         tf = smooth(sat(mad(d, lp.win[2], lp.win[3])))
         atten = mad(-tn, tf, tn)
+        # Early exits below skip work whose result is known exactly: a zero attenuation or a fully
+        # occluded point (with a black shadow colour) gives 0 whatever follows, so the image is the
+        # one the branch-free listing computes. The order of independent pieces changes no value.
+        if atten == 0.0:
+            return wp.vec3(0.0)
 
-        # 2. distance falloff, in log2 form
-        if wp.static(full or F.falloff):
-            l = float(0.0)
-            if wp.static(full or F.parallel):
-                if parallel != 0:
-                    l = lg2(mul(z, z))
-                else:
-                    l = lg2(r2)
+        # 8. shadows and blockers -> unoccluded fraction (first: shadowed points skip the rest)
+        unocc = float(1.0)
+        if wp.static(F.occlusion):
+            if wp.static(full):
+                if lp.shadow_on != 0:
+                    unocc = shadow_lookup(lp, P, d, omni, parallel, lp.shadow_nearest)
+                for bi in range(lp.nblockers):
+                    if unocc != 0.0:
+                        b = lp.blockers[bi]
+                        unocc = mul(unocc, blocker_factor(b, P, lp, parallel, b.rounded))
             else:
-                l = lg2(r2)
-            far = ex2(mad(l, lp.fall_far[0], lp.fall_far[1]))
-            near = ex2(mad(ex2(mad(l, lp.fall_near[0], lp.fall_near[1])), lp.fall_near[2], lp.fall_near[3]))
-            atten = mul(atten, cmp(sub(l, lp.fall_split), far, near))
-
-        # 3. beam distribution
-        if wp.static(full or F.beam):
-            if spot != 0 and parallel == 0:
-                atten = mul(atten, pw(mul(z, rsq(r2)), lp.beam))
+                if wp.static(F.shadow == "bilinear"):
+                    unocc = shadow_lookup(lp, P, d, omni, parallel, 0)
+                if wp.static(F.shadow == "nearest"):
+                    unocc = shadow_nearest_lookup(lp, P, d, omni, parallel)
+                for bi in range(wp.static(nblk)):
+                    if unocc != 0.0:
+                        b = lp.blockers[bi]
+                        shape = int(wp.static(blk_rounded))
+                        if wp.static(blk_rounded < 0):
+                            shape = b.rounded
+                        unocc = mul(unocc, blocker_factor(b, P, lp, parallel, shape))
+            if unocc == 0.0 and lp.shadow_black != 0:
+                return wp.vec3(0.0)
 
         # 4-5. cross-section
         if wp.static(full or not F.omni):
@@ -662,13 +698,43 @@ def light_function(F: Features):
                 x = wp.abs(qx)
                 y = wp.abs(qy)
                 if wp.static(full):
-                    keep_r = sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.tiny, lp.eps))
-                    keep_s = keep_square(x, y, lp.sq)
+                    keep_r = float(0.0)
+                    keep_s = float(0.0)
+                    if lp.rounded != 0:
+                        keep_r = sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.clip_k, lp.tiny, lp.eps))
+                    else:
+                        keep_s = keep_square(x, y, lp.sq)
                     atten = mul(atten, wp.where(lp.rounded != 0, keep_r, keep_s))
                 elif wp.static(F.rounded):
-                    atten = mul(atten, sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.tiny, lp.eps)))
+                    atten = mul(atten, sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.clip_k, lp.tiny, lp.eps)))
                 else:
                     atten = mul(atten, keep_square(x, y, lp.sq))
+                if atten == 0.0:
+                    return wp.vec3(0.0)
+
+        # 2. distance falloff, in log2 form
+        if wp.static(full or F.falloff):
+            l = float(0.0)
+            if wp.static(full or F.parallel):
+                if parallel != 0:
+                    l = lg2(mul(z, z))
+                else:
+                    l = lg2(r2)
+            else:
+                l = lg2(r2)
+            # the listing computes both branches and selects (cmp); evaluating only the selected
+            # one gives the same value
+            f = float(0.0)
+            if sub(l, lp.fall_split) >= 0.0:
+                f = ex2(mad(l, lp.fall_far[0], lp.fall_far[1]))
+            else:
+                f = ex2(mad(ex2(mad(l, lp.fall_near[0], lp.fall_near[1])), lp.fall_near[2], lp.fall_near[3]))
+            atten = mul(atten, f)
+
+        # 3. beam distribution
+        if wp.static(full or F.beam):
+            if spot != 0 and parallel == 0:
+                atten = mul(atten, pw(mul(z, rsq(r2)), lp.beam))
 
         # 6. cookie (projective texture: coordinates from the interpolators)
         lcol = lp.color
@@ -693,26 +759,7 @@ def light_function(F: Features):
                 nf = wp.where(lp.noise_on != 0, nf, 1.0)
             atten = mul(atten, nf)
 
-        # 8. shadows and blockers -> unoccluded fraction
         if wp.static(F.occlusion):
-            unocc = float(1.0)
-            if wp.static(full):
-                if lp.shadow_on != 0:
-                    unocc = shadow_lookup(lp, P, d, omni, parallel, lp.shadow_nearest)
-                for bi in range(lp.nblockers):
-                    b = lp.blockers[bi]
-                    unocc = mul(unocc, blocker_factor(b, P, lp, parallel, b.rounded))
-            else:
-                if wp.static(F.shadow == "bilinear"):
-                    unocc = shadow_lookup(lp, P, d, omni, parallel, 0)
-                if wp.static(F.shadow == "nearest"):
-                    unocc = shadow_nearest_lookup(lp, P, d, omni, parallel)
-                for bi in range(wp.static(nblk)):
-                    b = lp.blockers[bi]
-                    shape = int(wp.static(blk_rounded))
-                    if wp.static(blk_rounded < 0):
-                        shape = b.rounded
-                    unocc = mul(unocc, blocker_factor(b, P, lp, parallel, shape))
             lcol = lrp3(unocc, lcol, lp.shadowcolor)
 
         # 9. intensity (folded into the colours on the host) x attenuation

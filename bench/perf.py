@@ -1,0 +1,280 @@
+"""Frame times of the default scenes, against a numpy implementation and the device's arithmetic bound.
+
+    python bench/perf.py [--quick] [--device cpu|cuda:0|all] [--json PATH] [--numpy-at-1080p]
+
+Cases: every default scene at 1920x1080 with 256 planes and at 640x360 with 128 planes, fp32 and
+fp24, on the CPU and on cuda:0 when there is one (--quick: the small CPU cases only). For each:
+median frame time after a warm-up render (which compiles the kernels), with the layers left on
+the device (the frame is finished; the host copy is timed apart as "readback"); fragments shaded
+per second; and side by side
+
+  (a) vs numpy: bench/numpy_planes.py, the same sampling-plane algorithm vectorized in numpy
+      (fp32, CPU, same depth buffer and shadow maps as inputs), on the same frame; the images
+      must agree within 1e-3 relative RMSE. Timed at 640x360 (at 1080p it takes minutes; pass
+      --numpy-at-1080p to run it there too).
+  (b) vs the arithmetic bound: fragments x operations per fragment / the device's FP32 rate.
+      Operations are counted on the light's ps_2_0 listing (the fog-plane shader): per written
+      lane, mad = 2, dp3 = 5, dp4 = 7, lrp = 3, pow = 3, every other ALU op 1 (transcendentals
+      included), texture fetches 0. FP32 rate: H100 SXM / H200 66.9 TFLOP/s; a CPU core
+      32 flop per cycle (AVX2 FMA) x its clock x cores.
+
+Also: CPU scaling with 1 thread vs all cores; a light covering ~10% of the screen vs the same
+light covering all of it (its pass, shadow map included); and peak memory at 1920x1080 against
+what the image buffers, shadow maps and meshes need (measured in a child process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from _common import ROOT, SCENES, scene_path, table
+
+import warp as wp
+
+import fogvol as fv
+from fogvol.cost.asm import ALU_SLOTS
+from fogvol.cost.listings import compose
+from fogvol.reference import relative_rmse
+from fogvol.render import Renderer
+from fogvol.uberlight import features_of
+
+FLOPS_PER_LANE = {"mad": 2, "lrp": 3, "pow": 3}
+FLOPS_PER_OP = {"dp3": 5, "dp4": 7, "dp2add": 4, "nrm": 7, "m3x3": 15, "m4x4": 28}
+
+
+def listing_flops(program) -> int:
+    total = 0
+    for ins in program.instructions:
+        if ins.op not in ALU_SLOTS:
+            continue
+        if ins.op in FLOPS_PER_OP:
+            total += FLOPS_PER_OP[ins.op]
+        else:
+            total += FLOPS_PER_LANE.get(ins.op, 1) * len(ins.dst.swizzle)
+    return total
+
+
+def fp32_rate(device) -> tuple[float, str]:
+    if device.is_cuda:
+        name = device.name
+        if "H100" in name or "H200" in name:
+            return 66.9e12, name
+        return device.sm_count * 128 * 2 * 1.7e9, name
+    mhz = 0.0
+    try:
+        with open("/proc/cpuinfo") as fh:
+            mhz = max(float(l.split(":")[1]) for l in fh if l.startswith("cpu MHz"))
+    except (OSError, ValueError):
+        mhz = 2500.0
+    cores = os.cpu_count() or 1
+    return cores * 32 * mhz * 1e6, f"{platform.processor() or 'cpu'} ({cores} cores, {mhz:.0f} MHz)"
+
+
+def scene_at(name, res):
+    sc = fv.load_scene(scene_path(name))
+    return sc.replace(camera=sc.camera.replace(resolution=res))
+
+
+def time_frames(R, repeats, **kw):
+    R.render(to_host=False, **kw)  # warm-up: compiles and loads every kernel variant
+    times, res = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        res = R.render(to_host=False, **kw)
+        times.append(time.perf_counter() - t)
+    t = time.perf_counter()
+    res_host = R.render(**kw)
+    readback = time.perf_counter() - t - statistics.median(times)
+    return statistics.median(times), res, res_host, max(readback, 0.0)
+
+
+def flops_per_fragment(sc, precision):
+    out = {}
+    for light in sc.lights:
+        F = features_of(light, precision, shadow=bool(sc.meshes))
+        out[id(light)] = listing_flops(compose(F, sc.medium.g != 0).program)
+    return out
+
+
+def run_numpy(sc, R, planes):
+    import numpy_planes as NP
+    from fogvol.shadow import build_shadow_map
+    from fogvol.uberlight import _cookie_texture
+
+    depth, normal, albedo = (a.numpy() for a in R.primary())
+    lights = []
+    for light in sc.lights:
+        fp, ps = R.planes_for(light, wp.array(depth, device=R.device), planes, sc.render.placement)
+        if ps is None:
+            continue
+        sm = build_shadow_map(light, R.mesh, R.device, keep_host=True) if (R.has_mesh and light.shadow.enabled) else None
+        cookie = _cookie_texture(light) if light.cookie is not None else None
+        lights.append((light, fp, ps, sm, cookie))
+    t = time.perf_counter()
+    fog, surf = NP.render_numpy(sc, depth, normal, albedo, lights)
+    return time.perf_counter() - t, fog + surf
+
+
+def coverage_case(device, threads):
+    """The plain spot at two sizes: its footprint ~10% and ~100% of the screen."""
+    import trimesh
+
+    floor = trimesh.creation.box(extents=(60, 0.1, 60))
+    out = {}
+    for label, width in (("10%", 0.16), ("100%", 0.95)):
+        sc = fv.Scene(
+            camera=fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=(640, 360), near=0.1, far=60),
+            medium=fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3),
+            lights=[fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
+                                 hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)],
+            meshes=[fv.Mesh(mesh=floor, translate=(0, -0.05, 0))])
+        R = Renderer(sc, device=device, threads=threads)
+        R.render(planes=128, to_host=False)
+        ts, covs = [], []
+        for _ in range(3):
+            r = R.render(planes=128, to_host=False)
+            ts.append(r.lights[0].seconds)
+        x0, y0, x1, y1 = r.lights[0].rect
+        covs.append((x1 - x0) * (y1 - y0) / (640 * 360))
+        out[label] = (statistics.median(ts), covs[0], r.lights[0].fragments_shaded)
+        R.close()
+    return out
+
+
+def memory_child(name, device):
+    """Run in a child process: peak memory of one 1080p / 256-plane frame against what it needs."""
+    code = f"""
+import sys, json, numpy as np
+sys.path.insert(0, {os.path.join(ROOT, 'bench')!r})
+import warp as wp, fogvol as fv
+from perf import scene_at
+from fogvol.render import Renderer
+sc = scene_at({name!r}, (1920, 1080))
+R = Renderer(sc, device={device!r})
+dev = wp.get_device({device!r})
+v, f, _ = sc.geometry()
+R.render(planes=8, resolution=None) if False else None
+def rss(key):
+    for l in open('/proc/self/status'):
+        if l.startswith(key):
+            return int(l.split()[1]) * 1024
+    return 0
+if dev.is_cuda:
+    wp.synchronize()
+    base = wp.get_mempool_used_mem_current(dev)
+else:
+    base = rss('VmRSS:')
+    open('/proc/self/clear_refs', 'w').write('5')
+r = R.render(planes=256, to_host=not dev.is_cuda)
+if dev.is_cuda:
+    wp.synchronize()
+    peak = wp.get_mempool_used_mem_high(dev) - base
+else:
+    peak = rss('VmHWM:') - base
+maps = 0
+for l in sc.lights:
+    if l.shadow.enabled and sc.meshes:
+        maps += (6 if l.type == 'omni' else 1) * l.shadow.resolution ** 2 * 4
+need_images = 1920 * 1080 * (3 * 12 + 3 * 4)
+mesh = len(v) * 12 + len(f) * 12
+print(json.dumps(dict(peak_extra=peak, images=need_images, shadow_maps=maps, meshes=mesh)))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    if out.returncode != 0:
+        return None
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="640x360 CPU cases only")
+    ap.add_argument("--device", default="all", help="cpu, cuda:0 or all (default)")
+    ap.add_argument("--json", help="write the tables here")
+    ap.add_argument("--numpy-at-1080p", action="store_true")
+    ap.add_argument("--no-numpy", action="store_true")
+    args = ap.parse_args()
+    devices = [d.alias for d in wp.get_devices()] if args.device == "all" else [args.device]
+    if args.quick:
+        devices = ["cpu"]
+    sizes = [((640, 360), 128)] if args.quick else [((1920, 1080), 256), ((640, 360), 128)]
+    rows, results = [], []
+    for dev_name in devices:
+        device = wp.get_device(dev_name)
+        rate, dev_label = fp32_rate(device)
+        for name in SCENES:
+            for res, planes in sizes:
+                sc = scene_at(name, res)
+                R = Renderer(sc, device=dev_name)
+                for precision in ("fp32", "fp24"):
+                    repeats = 20 if device.is_cuda else (3 if res[0] <= 640 else 1)
+                    t, r, r_host, readback = time_frames(R, repeats, planes=planes, precision=precision)
+                    fl = flops_per_fragment(sc, precision)
+                    ops = sum(fl[id(l)] * st.fragments_shaded for l, st in zip(sc.lights, r.lights))
+                    bound = ops / rate
+                    rec = dict(device=dev_label, scene=name, resolution=f"{res[0]}x{res[1]}", planes=planes,
+                               precision=precision, ms=t * 1e3, fragments=r.fragments_shaded,
+                               mfrag_per_s=r.fragments_shaded / t / 1e6, readback_ms=readback * 1e3,
+                               bound_ms=bound * 1e3, vs_bound=t / bound if bound else float("nan"))
+                    do_numpy = (not args.no_numpy and precision == "fp32" and not device.is_cuda
+                                and (res[0] <= 640 or args.numpy_at_1080p))
+                    if do_numpy:
+                        t_np, img_np = run_numpy(sc, R, planes)
+                        rec["numpy_ms"] = t_np * 1e3
+                        rec["numpy_rmse"] = relative_rmse(r_host.beauty, img_np)
+                        rec["vs_numpy"] = t_np / t
+                    results.append(rec)
+                    rows.append([name, rec["resolution"], planes, precision, f"{rec['ms']:.2f}",
+                                 f"{rec['mfrag_per_s']:.1f}",
+                                 f"{rec['vs_numpy']:.1f}x" if "vs_numpy" in rec else "-",
+                                 f"{rec['numpy_rmse']:.1e}" if "numpy_rmse" in rec else "-",
+                                 f"{rec['bound_ms']:.3f}", f"{rec['vs_bound']:.1f}x", f"{rec['readback_ms']:.1f}"])
+                R.close()
+        print(f"\n{dev_label}: median frame ms (layers on the device), Mfrag/s, speed-up over numpy, "
+              f"image difference, arithmetic bound ms and how far above it, host readback ms")
+        print(table(rows, ["scene", "res", "planes", "prec", "ms", "Mfrag/s", "vs numpy", "numpy rmse", "bound ms",
+                           "/bound", "readback"]))
+        rows = []
+        extra = {}
+        if device.is_cpu:
+            sc = scene_at("stage_spot", (640, 360))
+            one = Renderer(sc, device="cpu", threads=1)
+            allc = Renderer(sc, device="cpu")
+            t1 = time_frames(one, 3, planes=128)[0]
+            tn = time_frames(allc, 3, planes=128)[0]
+            extra["threads"] = dict(one_ms=t1 * 1e3, all_ms=tn * 1e3, cores=allc.threads, speedup=t1 / tn)
+            print(f"\nCPU scaling (stage_spot 640x360, 128 planes): 1 thread {t1 * 1e3:.0f} ms, "
+                  f"{allc.threads} threads {tn * 1e3:.0f} ms: {t1 / tn:.2f}x")
+        cov = coverage_case(dev_name, None)
+        extra["coverage"] = {k: dict(ms=v[0] * 1e3, scissor=v[1], fragments=v[2]) for k, v in cov.items()}
+        print(f"light covering ~10% of the screen (scissor {cov['10%'][1]:.0%}): {cov['10%'][0] * 1e3:.2f} ms; "
+              f"covering all of it (scissor {cov['100%'][1]:.0%}): {cov['100%'][0] * 1e3:.2f} ms: "
+              f"{cov['10%'][0] / cov['100%'][0]:.0%}")
+        if not args.quick:
+            mem = {}
+            for name in SCENES:
+                m = memory_child(name, dev_name)
+                if m:
+                    need = m["images"] + m["shadow_maps"] + m["meshes"]
+                    m["ratio"] = (m["peak_extra"] + m["meshes"]) / need
+                    mem[name] = m
+                    print(f"peak memory {name} 1080p: {(m['peak_extra'] + m['meshes']) / 2**20:.0f} MiB for "
+                          f"{need / 2**20:.0f} MiB of image buffers, shadow maps and meshes: {m['ratio']:.2f}x")
+            extra["memory"] = mem
+        results.append(dict(device=dev_label, **extra))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=2)
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
