@@ -157,7 +157,7 @@ def render_numpy(scene, depth, normal, albedo, lights):
         samples = b[:-1] + f32(0.5) * (b[1:] - b[:-1])
         k_last = np.searchsorted(samples, s_surf, side="left") - 1  # last plane in front of the surface
         C = np.zeros((len(sx), 3), f32)
-        for k in range(ps.count - 1, -1, -1):
+        for k in range(ps.count - 1 if light.volumetric else -1, -1, -1):
             ds = (b[k + 1] - b[k]) * lr
             last = k == k_last
             ds = np.where(last & (s_surf < cam.far), (s_surf - b[k]) * lr, ds)

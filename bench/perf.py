@@ -125,27 +125,25 @@ def run_numpy(sc, R, planes):
 
 
 def coverage_case(device, threads):
-    """The plain spot at two sizes: its footprint ~10% and ~100% of the screen."""
+    """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
+    the frame with it minus the frame without it (same meshes: primary rays are not the light's)."""
     import trimesh
 
     floor = trimesh.creation.box(extents=(60, 0.1, 60))
+    cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=(640, 360), near=0.1, far=60)
+    med = fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3)
+    meshes = [fv.Mesh(mesh=floor, translate=(0, -0.05, 0))]
+    reps = 20 if wp.get_device(device).is_cuda else 3
+    empty = Renderer(fv.Scene(camera=cam, medium=med, lights=[], meshes=meshes), device=device, threads=threads)
+    t_empty = time_frames(empty, reps, planes=128)[0]
     out = {}
-    for label, width in (("10%", 0.16), ("100%", 0.95)):
-        sc = fv.Scene(
-            camera=fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=(640, 360), near=0.1, far=60),
-            medium=fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3),
-            lights=[fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
-                                 hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)],
-            meshes=[fv.Mesh(mesh=floor, translate=(0, -0.05, 0))])
-        R = Renderer(sc, device=device, threads=threads)
-        R.render(planes=128, to_host=False)
-        ts, covs = [], []
-        for _ in range(3):
-            r = R.render(planes=128, to_host=False)
-            ts.append(r.lights[0].seconds)
+    for label, width in (("10%", 0.23), ("100%", 0.95)):
+        light = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
+                             hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)
+        R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device, threads=threads)
+        t, r, _, _ = time_frames(R, reps, planes=128)
         x0, y0, x1, y1 = r.lights[0].rect
-        covs.append((x1 - x0) * (y1 - y0) / (640 * 360))
-        out[label] = (statistics.median(ts), covs[0], r.lights[0].fragments_shaded)
+        out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (640 * 360), r.fragments_shaded)
         R.close()
     return out
 
@@ -162,7 +160,6 @@ sc = scene_at({name!r}, (1920, 1080))
 R = Renderer(sc, device={device!r})
 dev = wp.get_device({device!r})
 v, f, _ = sc.geometry()
-R.render(planes=8, resolution=None) if False else None
 def rss(key):
     for l in open('/proc/self/status'):
         if l.startswith(key):
@@ -194,6 +191,28 @@ print(json.dumps(dict(peak_extra=peak, images=need_images, shadow_maps=maps, mes
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def gpu_checks(dev_name):
+    """On a GPU: fp24 rounding bit-exact against the numpy twin, and the GPU image against the CPU's."""
+    from fogvol import precision as P
+
+    rng = np.random.default_rng(0)
+    bits = rng.integers(0, 2**32, size=1_000_000, dtype=np.uint64).astype(np.uint32)
+    x = bits.view(np.float32)
+    x = x[np.isfinite(x)]
+    out = {}
+    for fmt in ("fp24", "fp16"):
+        for mode in ("nearest", "truncate"):
+            got = P.warp_round(x, fmt, mode, device=dev_name)
+            out[f"{fmt}/{mode} mismatches"] = int(np.count_nonzero(got.view(np.uint32) != P.round_to(x, fmt, mode).view(np.uint32)))
+    for name in SCENES:
+        sc = scene_at(name, (320, 180))
+        for precision in ("fp32", "fp24"):
+            a = Renderer(sc, device="cpu").render(planes=64, precision=precision).beauty
+            b = Renderer(sc, device=dev_name).render(planes=64, precision=precision).beauty
+            out[f"{name} {precision} gpu vs cpu rmse"] = relative_rmse(b, a)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="640x360 CPU cases only")
@@ -218,7 +237,8 @@ def main():
                     repeats = 20 if device.is_cuda else (3 if res[0] <= 640 else 1)
                     t, r, r_host, readback = time_frames(R, repeats, planes=planes, precision=precision)
                     fl = flops_per_fragment(sc, precision)
-                    ops = sum(fl[id(l)] * st.fragments_shaded for l, st in zip(sc.lights, r.lights))
+                    counted = R.render(planes=planes, precision=precision, stats=True)  # per-light fragments
+                    ops = sum(fl[id(l)] * st.fragments_shaded for l, st in zip(sc.lights, counted.lights))
                     bound = ops / rate
                     rec = dict(device=dev_label, scene=name, resolution=f"{res[0]}x{res[1]}", planes=planes,
                                precision=precision, ms=t * 1e3, fragments=r.fragments_shaded,
@@ -253,6 +273,11 @@ def main():
             extra["threads"] = dict(one_ms=t1 * 1e3, all_ms=tn * 1e3, cores=allc.threads, speedup=t1 / tn)
             print(f"\nCPU scaling (stage_spot 640x360, 128 planes): 1 thread {t1 * 1e3:.0f} ms, "
                   f"{allc.threads} threads {tn * 1e3:.0f} ms: {t1 / tn:.2f}x")
+        if device.is_cuda:
+            checks = gpu_checks(dev_name)
+            extra["checks"] = checks
+            for k, v in checks.items():
+                print(f"{k}: {v}")
         cov = coverage_case(dev_name, None)
         extra["coverage"] = {k: dict(ms=v[0] * 1e3, scissor=v[1], fragments=v[2]) for k, v in cov.items()}
         print(f"light covering ~10% of the screen (scissor {cov['10%'][1]:.0%}): {cov['10%'][0] * 1e3:.2f} ms; "

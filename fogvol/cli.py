@@ -126,6 +126,9 @@ def cmd_cost(args) -> int:
         return 0
     for lc in fc.lights:
         c = lc.counts
+        if not c:
+            print(lc.listing)
+            continue
         print(f"{lc.listing}: {c['ps20_alu_slots']} ps_2_0 ALU slots, {c['ps20_tex_slots']} texture, "
               f"{c['r3x0_cycles']} R3x0 cycles, fits ps_2_0: {c['fits_ps20']}" +
               (f" ({c['reason']})" if c["reason"] else ""))

@@ -93,6 +93,7 @@ class Uberlight:
     roundness: float = 1.0
     beamdistribution: float = 0.0
     shadowcolor: tuple = (0.0, 0.0, 0.0)
+    volumetric: bool = True  # false: the light lights surfaces only and scatters nothing (a cheap fill)
     cookie: object = None  # path to an EXR/PNG slide, or an (H, W, 3) float array
     cookiewrap: str = "clamp"  # "clamp" or "wrap"
     noiseamp: float = 0.0
@@ -134,6 +135,7 @@ class Uberlight:
         self.roundness = F.real("roundness", self.roundness, 0.0, MAX_ROUNDNESS)
         self.beamdistribution = F.real("beamdistribution", self.beamdistribution, 0.0, 1.0e4)
         self.shadowcolor = F.color("shadowcolor", self.shadowcolor)
+        self.volumetric = F.boolean("volumetric", self.volumetric)
         if self.cookie is not None and not isinstance(self.cookie, (str, np.ndarray)):
             raise FieldError("cookie", self.cookie, "must be a file path or an (H, W, 3) array")
         if isinstance(self.cookie, np.ndarray):

@@ -481,7 +481,7 @@ def render_reference(scene: Scene, samples: int = 2048) -> ReferenceResult:
         unit_l = dirs_l / lr[..., None]
         pdir = np.array([light.shearx, light.sheary, 1.0])
         pdir = pdir / np.linalg.norm(pdir)
-        active = np.nonzero((s1 > s0).ravel())[0]
+        active = np.nonzero((s1 > s0).ravel())[0] if light.volumetric else np.zeros(0, int)
         h_floor = 0.05 * max(light.falloffdist, 1e-3 * (cam.far - cam.near))
         for fine, out in ((samples, fog), (samples // 2, fog_half)):
             for chunk in np.array_split(active, max(1, len(active) * fine // 400_000 + 1)):

@@ -54,6 +54,7 @@ class LightFrame:
     x0: int  # scissor origin of this launch
     y0: int
     slot: int  # this launch's row of the per-plane counters (CPU launches run concurrently)
+    fog: int  # 0: the light lights surfaces only
     origin: wp.vec3  # camera position in light space
     dir_f: wp.vec3  # light-space ray direction per unit view depth = dir_f + sx dir_x + sy dir_y
     dir_x: wp.vec3
@@ -171,22 +172,9 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def rect_sums(fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float), x0: int, y0: int, x1: int,
-              out: wp.array(dtype=wp.float64)):
-    j = wp.tid() + y0
-    a = wp.float64(0.0)
-    b = wp.float64(0.0)
-    for i in range(x0, x1):
-        a += wp.float64(fill[j, i])
-        b += wp.float64(shaded[j, i])
-    wp.atomic_add(out, 0, a)
-    wp.atomic_add(out, 1, b)
-
-
-@wp.kernel(enable_backward=False, module="unique")
-def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, out: wp.array(dtype=float)):
+def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int, out: wp.array(dtype=float)):
     j, i = wp.tid()
-    wp.atomic_max(out, 0, depth[j + y0, i + x0])
+    wp.atomic_max(out, slot, depth[j + y0, i + x0])
 
 
 _RENDER_KERNELS: dict = {}
@@ -282,6 +270,9 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                 if k_hi >= 0:
                     if bounds[k_hi] + j * (bounds[k_hi + 1] - bounds[k_hi]) >= s_surf:
                         k_hi = k_hi - 1
+        if fr.fog == 0:  # a surfaces-only light: no planes
+            k_ras = k_lo - 1
+            k_hi = k_lo - 1
         if k_ras >= k_lo:
             fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
             if wp.static(stats):
@@ -400,9 +391,8 @@ class LightStats:
     placement: str
     plane_bounds: np.ndarray
     rect: tuple
-    fragments_rasterized: int
-    fragments_shaded: int
-    seconds: float = 0.0  # this light's pass: planes, shadow map, kernel
+    fragments_rasterized: int | None = None  # counted with stats=True
+    fragments_shaded: int | None = None
     per_plane_rasterized: np.ndarray | None = None
     per_plane_shaded: np.ndarray | None = None
 
@@ -422,11 +412,15 @@ class RenderResult:
 
     @property
     def fragments_shaded(self) -> int:
-        return int(sum(l.fragments_shaded for l in self.lights))
+        return int(round(float(np.sum(_host(self.shaded), dtype=np.float64))))
 
     @property
     def fragments_rasterized(self) -> int:
-        return int(sum(l.fragments_rasterized for l in self.lights))
+        return int(round(float(np.sum(_host(self.fill), dtype=np.float64))))
+
+
+def _host(a):
+    return a.numpy() if isinstance(a, wp.array) else a
 
 
 def default_threads() -> int:
@@ -451,6 +445,7 @@ class Renderer:
             self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._pool = ThreadPoolExecutor(self.threads) if self.device.is_cpu and self.threads > 1 else None
         self._loaded: set = set()
+        self._uploads: dict = {}  # textures already on the device
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     def close(self):
@@ -509,6 +504,7 @@ class Renderer:
             setattr(fr, f"clip{i}", wp.vec4(*fp.halfspaces[i]))
         fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
         fr.jitter = int(jitter)
+        fr.fog = int(light.volumetric)
         fr.sigma_t = medium.sigma_t
         set_medium(fr, medium_constants(medium, light, precision, rounding))
         fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
@@ -531,16 +527,26 @@ class Renderer:
     def planes_for(self, light: Uberlight, depth, planes: int, placement: str):
         """The light's footprint and its planes: through its volume inside the camera frustum and in
         front of the farthest surface seen inside its scissor (None when nothing of it is visible)."""
+        return self._place_all([light], depth, planes, placement)[0]
+
+    def _place_all(self, lights, depth, planes: int, placement: str):
         cam = self.scene.camera
-        fp = PL.footprint(light, cam)
-        if not fp.visible:
-            return fp, None
-        x0, y0, x1, y1 = fp.rect
-        far = wp.zeros(1, dtype=float, device=self.device)
-        wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, far], device=self.device)
-        kind = PL.placement_for(light, placement)
-        focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
-        return fp, PL.place_planes(fp, planes, float(far.numpy()[0]), kind, focus)
+        fps = [PL.footprint(light, cam) for light in lights]
+        far = wp.zeros(max(len(lights), 1), dtype=float, device=self.device)
+        for i, fp in enumerate(fps):
+            if fp.visible:
+                x0, y0, x1, y1 = fp.rect
+                wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, i, far], device=self.device)
+        far = far.numpy()  # one read-back for all lights
+        out = []
+        for i, (light, fp) in enumerate(zip(lights, fps)):
+            if not fp.visible:
+                out.append((fp, None))
+                continue
+            kind = PL.placement_for(light, placement)
+            focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
+            out.append((fp, PL.place_planes(fp, planes, float(far[i]), kind, focus)))
+        return out
 
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
@@ -566,18 +572,17 @@ class Renderer:
         surf = wp.zeros((H, W), dtype=wp.vec3, device=dev)
         fill = wp.zeros((H, W), dtype=float, device=dev)
         shaded = wp.zeros((H, W), dtype=float, device=dev)
-        totals = wp.zeros(2, dtype=wp.float64, device=dev)
         light_stats = []
-        for light in sc.lights:
-            t_light = time.perf_counter()
-            fp, ps = self.planes_for(light, depth, planes, placement)
+        placed = self._place_all(sc.lights, depth, planes, placement)
+        pending = []
+        for light, (fp, ps) in zip(sc.lights, placed):
             if ps is None:
                 continue
             F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
             sm = None
             if self.has_mesh and light.shadow.enabled:
                 sm = build_shadow_map(light, self.mesh, dev, pool=self._pool, bands=self.bands)
-            lp = to_params(light, light_constants(light, F, sm), dev)
+            lp = to_params(light, light_constants(light, F, sm), dev, self._uploads)
             fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
             kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
             counts = wp.zeros((self.bands if stats else 1, 2 * planes + 2 if stats else 1), dtype=int, device=dev)
@@ -590,18 +595,18 @@ class Renderer:
                 tile.x0, tile.y0, tile.slot = ox, oy, band
                 return [view, tile, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds]
 
-            before = self._rect_totals(fill, shaded, fp.rect, totals)
             self._launch_tiled(kernel, fp.rect, inputs)
-            after = self._rect_totals(fill, shaded, fp.rect, totals)  # reads back: the light's pass is done
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
-                            rect=fp.rect, fragments_rasterized=int(round(after[0] - before[0])),
-                            fragments_shaded=int(round(after[1] - before[1])),
-                            seconds=time.perf_counter() - t_light)
+                            rect=fp.rect)
+            light_stats.append(st)
+            pending.append((st, counts))
+        for st, counts in pending:  # read the counters once every light has been launched
             if stats:
                 c = counts.numpy().sum(axis=0)
                 st.per_plane_rasterized = np.cumsum(c[:planes + 1])[:planes]
                 st.per_plane_shaded = np.cumsum(c[planes + 1:])[:planes]
-            light_stats.append(st)
+                st.fragments_rasterized = int(st.per_plane_rasterized.sum())
+                st.fragments_shaded = int(st.per_plane_shaded.sum())
         beauty = wp.empty((H, W), dtype=wp.vec3, device=dev)
         bg = wp.vec3(*rs.background)
         self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
@@ -613,12 +618,6 @@ class Renderer:
             arrays = [beauty, fog, surf, depth, fill, shaded]
         return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
                             lights=light_stats)
-
-    def _rect_totals(self, fill, shaded, rect, totals):
-        x0, y0, x1, y1 = rect
-        totals.zero_()
-        wp.launch(rect_sums, dim=y1 - y0, inputs=[fill, shaded, x0, y0, x1, totals], device=self.device)
-        return totals.numpy().copy()
 
 
 def render(scene: Scene, device: str = "cpu", **kwargs) -> RenderResult:

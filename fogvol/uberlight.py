@@ -330,12 +330,12 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
     else:
         interp["sm_tex"] = (0.0, 0.0, 0.0, 0.0)
         interp["sm_par"] = (0.0, 0.0)
-    cookie = _cookie_texture(light) if light.cookie is not None else np.ones((1, 1, 3), np.float32)
+    cookie = _cookie_texture(light) if light.cookie is not None else _WHITE
     textures = dict(
         cookie=cookie,
-        noise=_NOISE() if light.noiseamp > 0 or features.full else np.full((1, 1), 0.5, np.float32),
+        noise=_NOISE() if light.noiseamp > 0 or features.full else _GREY,
         shadow=(shadow_map.device_depth if shadow_map.depth is None else shadow_map.depth)
-        if shadow_map is not None else np.full((1, 1), 3.0e38, np.float32),
+        if shadow_map is not None else _NO_SHADOW,
     )
     blockers = []
     for blk in light.blockers:
@@ -382,7 +382,24 @@ def shader_constants(lc: LightConstants) -> dict:
     return _rounded_values(lc.values, f.precision, f.rounding)
 
 
-def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
+_WHITE = np.ones((1, 1, 3), np.float32)
+_GREY = np.full((1, 1), 0.5, np.float32)
+_NO_SHADOW = np.full((1, 1), 3.0e38, np.float32)
+
+
+def _upload(arr: np.ndarray, dtype, device, cache):
+    """A texture on the device; ``cache`` (a dict the caller keeps) avoids re-uploading it per frame."""
+    if cache is None:
+        return wp.array(arr, dtype=dtype, device=device)
+    key = (id(arr), arr.shape, str(device))
+    hit = cache.get(key)
+    if hit is None or hit[0] is not arr:
+        hit = (arr, wp.array(arr, dtype=dtype, device=device))
+        cache[key] = hit
+    return hit[1]
+
+
+def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None = None) -> LightParams:
     f = lc.features
     p = LightParams()
     spot = light.type == "spot"
@@ -403,11 +420,13 @@ def to_params(light: Uberlight, lc: LightConstants, device) -> LightParams:
         else:
             setattr(p, k, _wp_value(tuple(float(x) for x in np.float32(v)) if np.ndim(v) else float(np.float32(v))))
     tex = lc.textures
-    p.cookie = wp.array(tex["cookie"], dtype=wp.vec3, device=device)
-    p.noise = wp.array(tex["noise"], dtype=float, device=device)
+    p.cookie = _upload(tex["cookie"], wp.vec3, device, cache)
+    p.noise = _upload(tex["noise"], float, device, cache)
     sm = tex["shadow"]
     if isinstance(sm, wp.array):
         p.shadow = sm.reshape((sm.shape[0] * sm.shape[1], sm.shape[2])) if sm.ndim == 3 else sm
+    elif sm is _NO_SHADOW:
+        p.shadow = _upload(sm, float, device, cache)
     else:
         sm = np.asarray(sm, np.float32)
         p.shadow = wp.array(sm.reshape(-1, sm.shape[-1]), dtype=float, device=device)

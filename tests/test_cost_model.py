@@ -18,7 +18,10 @@ def test_model_fill_matches_the_fragments_the_renderer_shades(name):
     fc = scene_cost(sc, planes=48)
     r = Renderer(sc).render(planes=48, stats=True)
     assert len(fc.lights) == len(r.lights)
-    for model, measured in zip(fc.lights, r.lights):
+    for light, model, measured in zip(sc.lights, fc.lights, r.lights):
+        if not light.volumetric:  # a surfaces-only light rasterizes no planes, in both
+            assert not model.planes and measured.fragments_rasterized == 0
+            continue
         ras = np.array([p.rasterized for p in model.planes])
         shd = np.array([p.shaded for p in model.planes])
         edge = np.array([p.edge_pixels for p in model.planes])

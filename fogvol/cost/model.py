@@ -114,6 +114,9 @@ def frame_cost(scene: Scene, depth: np.ndarray, plane_sets: dict, precision: str
         fp, ps = plane_sets.get(i, (None, None))
         if ps is None:
             continue
+        if not light.volumetric:
+            lights.append(LightCost(listing="(surfaces only: no planes)", counts={}))
+            continue
         F = features_of(light, precision, shadow=shadows)
         lst = compose(F, hg)
         c = count(lst.program)
