@@ -121,7 +121,7 @@ def run_numpy(sc, R, planes):
         lights.append((light, fp, ps, sm, cookie))
     t = time.perf_counter()
     fog, surf = NP.render_numpy(sc, depth, normal, albedo, lights)
-    return time.perf_counter() - t, fog + surf
+    return time.perf_counter() - t, fog + surf  # the plane and surface passes; maps and depth are shared inputs
 
 
 def coverage_case(device, threads):
@@ -232,36 +232,42 @@ def main():
         for name in SCENES:
             for res, planes in sizes:
                 sc = scene_at(name, res)
-                R = Renderer(sc, device=dev_name)
+                R = Renderer(sc, device=dev_name, reuse_shadow_maps=False)  # every frame renders its maps
+                R_static = Renderer(sc, device=dev_name)  # a static light reuses them
                 for precision in ("fp32", "fp24"):
                     repeats = 20 if device.is_cuda else (3 if res[0] <= 640 else 1)
                     t, r, r_host, readback = time_frames(R, repeats, planes=planes, precision=precision)
+                    t_static = time_frames(R_static, repeats, planes=planes, precision=precision)[0]
                     fl = flops_per_fragment(sc, precision)
                     counted = R.render(planes=planes, precision=precision, stats=True)  # per-light fragments
                     ops = sum(fl[id(l)] * st.fragments_shaded for l, st in zip(sc.lights, counted.lights))
                     bound = ops / rate
                     rec = dict(device=dev_label, scene=name, resolution=f"{res[0]}x{res[1]}", planes=planes,
-                               precision=precision, ms=t * 1e3, fragments=r.fragments_shaded,
+                               precision=precision, ms=t * 1e3, static_ms=t_static * 1e3, fragments=r.fragments_shaded,
                                mfrag_per_s=r.fragments_shaded / t / 1e6, readback_ms=readback * 1e3,
                                bound_ms=bound * 1e3, vs_bound=t / bound if bound else float("nan"))
                     do_numpy = (not args.no_numpy and precision == "fp32" and not device.is_cuda
                                 and (res[0] <= 640 or args.numpy_at_1080p))
                     if do_numpy:
+                        # the numpy version takes fogvol's depth buffer and shadow maps, so it is set
+                        # against the frame that reuses them (the same work: planes and surfaces)
                         t_np, img_np = run_numpy(sc, R, planes)
                         rec["numpy_ms"] = t_np * 1e3
                         rec["numpy_rmse"] = relative_rmse(r_host.beauty, img_np)
-                        rec["vs_numpy"] = t_np / t
+                        rec["vs_numpy"] = t_np / t_static
                     results.append(rec)
-                    rows.append([name, rec["resolution"], planes, precision, f"{rec['ms']:.2f}",
+                    rows.append([name, rec["resolution"], planes, precision, f"{rec['ms']:.2f}", f"{t_static * 1e3:.2f}",
                                  f"{rec['mfrag_per_s']:.1f}",
                                  f"{rec['vs_numpy']:.1f}x" if "vs_numpy" in rec else "-",
                                  f"{rec['numpy_rmse']:.1e}" if "numpy_rmse" in rec else "-",
                                  f"{rec['bound_ms']:.3f}", f"{rec['vs_bound']:.1f}x", f"{rec['readback_ms']:.1f}"])
                 R.close()
-        print(f"\n{dev_label}: median frame ms (layers on the device), Mfrag/s, speed-up over numpy, "
-              f"image difference, arithmetic bound ms and how far above it, host readback ms")
-        print(table(rows, ["scene", "res", "planes", "prec", "ms", "Mfrag/s", "vs numpy", "numpy rmse", "bound ms",
-                           "/bound", "readback"]))
+                R_static.close()
+        print(f"\n{dev_label}: median frame ms (layers left on the device; shadow maps rendered every frame, and "
+              f"reused for a static light), Mfrag/s, speed-up over numpy, image difference, arithmetic bound ms and "
+              f"how far above it, host readback ms")
+        print(table(rows, ["scene", "res", "planes", "prec", "ms", "static ms", "Mfrag/s", "vs numpy", "numpy rmse",
+                           "bound ms", "/bound", "readback"]))
         rows = []
         extra = {}
         if device.is_cpu:

@@ -164,13 +164,12 @@ def place_planes(fp: LightFootprint, count: int, max_visible_depth: float, kind:
     return PlaneSet(bounds=np.linspace(z0, z1, count + 1))
 
 
+BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]])
+
+
 def interleaved_offset(px, py):
-    """Per-pixel plane offset in [0, 1): interleaved gradient noise (Jimenez 2014), deterministic."""
-    px = np.asarray(px, dtype=np.float64)
-    py = np.asarray(py, dtype=np.float64)
-    v = 0.06711056 * px + 0.00583715 * py
-    v = 52.9829189 * (v - np.floor(v))
-    return v - np.floor(v)
+    """Per-pixel plane offset in (0, 1) of the interleaved planes: the 4x4 Bayer matrix, (k + 1/2) / 16."""
+    return (BAYER4[np.asarray(py) % 4, np.asarray(px) % 4] + 0.5) / 16.0
 
 
 # --------------------------------------------------------------------------------------------------

@@ -395,14 +395,24 @@ def _light_interval(light: Uberlight, cam_to_light: np.ndarray, dirs_c: np.ndarr
     return s0, s1
 
 
-def _samples(a, b, org_l, dl, n, light, h_floor):
+def _samples(a, b, org_l, dl, n, light, h_floor, stiff=None):
     """Midpoint-rule nodes and weights on [a, b] (view depth) for each ray.
 
     Radial lights peak at their origin (distance falloff, the 1/r^2 of the medium weighting
     geometry), so nodes are equiangular about the ray's closest approach to the light: the
     substitution s = s_c + h tan(theta) makes the integrand smooth in theta (Kulla & Fajardo 2012).
+    In a stiff medium (``stiff`` = extinction per unit view depth, where the interval is many
+    optical depths long) the nodes follow the transmittance instead: s = a - ln(1 - u (1 - e^-L)) / k.
     """
     u = (np.arange(n) + 0.5) / n
+    if stiff is not None:
+        k = stiff
+        L = np.minimum(k * (b - a), 700.0)
+        span = -np.expm1(-L)
+        q = 1.0 - u[None, :] * span[:, None]
+        s = a[:, None] - np.log(q) / k[:, None]
+        ds = (span[:, None] / n) / (k[:, None] * q)
+        return s, ds
     if light.parallelrays:
         s = a[:, None] + (b - a)[:, None] * u[None, :]
         return s, np.broadcast_to(((b - a) / n)[:, None], s.shape)
@@ -490,7 +500,9 @@ def render_reference(scene: Scene, samples: int = 2048) -> ReferenceResult:
                 a = s0.ravel()[chunk]
                 b = s1.ravel()[chunk]
                 dl = dirs_l.reshape(-1, 3)[chunk]
-                s, ds = _samples(a, b, org_l, dl, fine, light, h_floor)
+                k = sig_t * lr.ravel()[chunk]  # extinction per unit view depth along each ray
+                stiff = k if np.median(k * (b - a)) > 20.0 else None
+                s, ds = _samples(a, b, org_l, dl, fine, light, h_floor, stiff)
                 P = org_l + s[..., None] * dl[:, None, :]
                 E = light_f64(light, P.reshape(-1, 3), tex).reshape(len(chunk), fine, 3)
                 ul = unit_l.reshape(-1, 3)[chunk]
@@ -538,3 +550,39 @@ def relative_rmse(a: np.ndarray, b: np.ndarray) -> float:
     b = np.asarray(b, dtype=np.float64)
     nb = np.sqrt(np.mean(b**2))
     return float(np.sqrt(np.mean((np.asarray(a, dtype=np.float64) - b) ** 2)) / nb) if nb > 0 else 0.0
+
+
+# --------------------------------------------------------------------------------------------------
+# closed-form airlight (Sun, Ramamoorthi, Narasimhan, Nayar 2005)
+# --------------------------------------------------------------------------------------------------
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
+
+
+def _F(A, v):
+    """F(A, v) = integral_0^v exp(-A tan xi) d xi (Sun et al.'s special function), by 96-point
+    Gauss-Legendre on [0, v] (smooth for v < pi/2; accurate to ~1e-12 here)."""
+    A = np.asarray(A, dtype=np.float64)[..., None]
+    v = np.asarray(v, dtype=np.float64)[..., None]
+    xi = 0.5 * v * (_GL_X + 1.0)
+    return 0.5 * v[..., 0] * np.sum(_GL_W * np.exp(-A * np.tan(xi)), axis=-1)
+
+
+def airlight(I0, sigma_s, sigma_t, D, gamma, x):
+    """Single-scattered radiance along a ray of length x from a point light of intensity I0
+    (irradiance I0 / d^2 at distance d) in a homogeneous medium with an isotropic phase function.
+
+    D: distance from the eye to the light; gamma: angle between the ray and the direction to the
+    light. With the substitution t - D cos(gamma) = D sin(gamma) tan(xi) the integral
+    sigma_s / (4 pi) * int_0^x I0 / d(t)^2 exp(-sigma_t (d(t) + t)) dt becomes
+    sigma_s I0 exp(-T cos g) / (2 pi D sin g) * [F(A, pi/4 + xi_x / 2) - F(A, g / 2)],
+    T = sigma_t D, A = T sin g, tan(xi_x) = (x - D cos g) / (D sin g) -- Sun et al.'s formula, with
+    their beta^2 split into scattering and extinction.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    g = np.asarray(gamma, dtype=np.float64)
+    T = sigma_t * D
+    sg, cg = np.sin(g), np.cos(g)
+    A = T * sg
+    xi = np.arctan((x - D * cg) / (D * sg))
+    return sigma_s * I0 * np.exp(-T * cg) / (2 * math.pi * D * sg) * (_F(A, math.pi / 4 + xi / 2) - _F(A, g / 2))

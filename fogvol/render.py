@@ -119,9 +119,14 @@ def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
 
 @wp.func(inline=True)
 def interleaved(px: int, py: int):
-    v = 0.06711056 * float(px) + 0.00583715 * float(py)
-    v = 52.9829189 * (v - wp.floor(v))
-    return v - wp.floor(v)
+    # the 4x4 Bayer matrix's 16 offsets (k + 1/2) / 16: every 4x4 block samples 16 plane offsets,
+    # so the pixel filter (or a 4x4 downsample) averages 16N planes' worth of depths
+    x0 = px & 1
+    x1 = (px >> 1) & 1
+    y0 = py & 1
+    y1 = (py >> 1) & 1
+    b = 8 * (x0 ^ y0) + 4 * y0 + 2 * (x1 ^ y1) + y1
+    return (float(b) + 0.5) / 16.0
 
 
 @wp.kernel(enable_backward=False, module="unique")
@@ -430,8 +435,11 @@ def default_threads() -> int:
 class Renderer:
     """Owns the device arrays of one scene and renders frames of it."""
 
-    def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None):
+    def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None,
+                 reuse_shadow_maps: bool = True):
         self.scene = scene
+        self.reuse_shadow_maps = reuse_shadow_maps
+        self._maps: dict = {}
         self.device = wp.get_device(device)
         self.threads = threads or default_threads()
         v, f, alb = scene.geometry()
@@ -453,6 +461,22 @@ class Renderer:
             self._pool.shutdown()
 
     # -- helpers ---------------------------------------------------------------------------------
+    def _shadow_map(self, light: Uberlight):
+        """The light's shadow map, re-rendered only when the light's placement or shape changed
+        (the meshes are fixed for a Renderer)."""
+        key = (light.to_world.tobytes(), light.type, light.parallelrays, light.shearx, light.sheary,
+               light.outer_width, light.outer_height, light.shadow.resolution, light.shadow.slopebias)
+        if self.reuse_shadow_maps:
+            hit = self._maps.get(key)
+            if hit is not None:
+                return hit
+        sm = build_shadow_map(light, self.mesh, self.device, pool=self._pool, bands=self.bands)
+        if self.reuse_shadow_maps:
+            if len(self._maps) > 64:
+                self._maps.clear()
+            self._maps[key] = sm
+        return sm
+
     def _view(self) -> View:
         cam = self.scene.camera
         vw = View()
@@ -579,9 +603,7 @@ class Renderer:
             if ps is None:
                 continue
             F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
-            sm = None
-            if self.has_mesh and light.shadow.enabled:
-                sm = build_shadow_map(light, self.mesh, dev, pool=self._pool, bands=self.bands)
+            sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
             lp = to_params(light, light_constants(light, F, sm), dev, self._uploads)
             fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
             kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")

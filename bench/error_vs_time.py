@@ -1,0 +1,135 @@
+"""Error against run time: plane count x precision x plane placement, for every default scene.
+
+    python bench/error_vs_time.py [--quick] [--resolution 128x72] [--out bench/out]
+
+For each scene the float64 reference (fogvol.reference) is computed once; then every combination
+of planes (8 ... 1024), precision (fp16, fp24, fp32) and placement (uniform planes, or the
+interleaved 4x4 offsets) is rendered, timed (median of 3 after a warm-up) and compared. Two
+errors, relative RMSE against the reference: per pixel, and at display resolution (both images
+box-filtered 4x4, the way interleaved sampling is meant to be seen). Prints the table, the planes
+each scene needs for 1% error, writes error_vs_time.csv and a log-log plot with each scene's
+Pareto front (error_vs_time.png).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+
+import numpy as np
+
+from _common import ROOT, SCENES, median_time, scene_path, table
+
+import fogvol as fv
+from fogvol.reference import relative_rmse, render_reference
+from fogvol.render import Renderer
+from fogvol.scene import resolution
+
+
+def box4(img):
+    h, w = img.shape[0] // 4 * 4, img.shape[1] // 4 * 4
+    x = img[:h, :w]
+    return x.reshape(h // 4, 4, w // 4, 4, -1).mean(axis=(1, 3))
+
+
+def pareto(points):
+    """Indices of the points no other point beats in both time and error."""
+    idx = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], float("inf")
+    for i in idx:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--resolution", default="128x72")
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "out"))
+    args = ap.parse_args()
+    res = resolution("--resolution", "64x36" if args.quick else args.resolution)
+    planes = [8, 32, 128] if args.quick else [8, 16, 32, 64, 128, 256, 512, 1024]
+    precisions = ["fp32", "fp24"] if args.quick else ["fp16", "fp24", "fp32"]
+    rows = []
+    for name in SCENES:
+        sc = fv.load_scene(scene_path(name))
+        sc = sc.replace(camera=sc.camera.replace(resolution=res))
+        ref = render_reference(sc, samples=512 if args.quick else 2048)
+        print(f"{name}: reference error bound {ref.error_bound:.1e}", flush=True)
+        ref4 = box4(ref.beauty)
+        R = Renderer(sc)
+        for n in planes:
+            for precision in precisions:
+                for jitter in (False, True):
+                    out = {}
+                    t, _ = median_time(lambda: out.__setitem__("r", R.render(planes=n, precision=precision,
+                                                                              jitter=jitter)), 1 if args.quick else 3)
+                    img = out["r"].beauty
+                    rows.append(dict(scene=name, planes=n, precision=precision,
+                                     placement="interleaved" if jitter else "uniform", seconds=t,
+                                     rmse=relative_rmse(img, ref.beauty), rmse_display=relative_rmse(box4(img), ref4),
+                                     reference_bound=ref.error_bound))
+        R.close()
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "error_vs_time.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(table([[r["scene"], r["planes"], r["precision"], r["placement"], f"{r['seconds'] * 1e3:.1f}",
+                  f"{r['rmse']:.2e}", f"{r['rmse_display']:.2e}"] for r in rows],
+                ["scene", "planes", "precision", "placement", "ms", "rmse", "rmse 4x4"]))
+    print()
+    for name in SCENES:
+        for metric in ("rmse", "rmse_display"):
+            for placement in ("uniform", "interleaved"):
+                sel = [r for r in rows if r["scene"] == name and r["precision"] == "fp32" and r["placement"] == placement]
+                ok = [r["planes"] for r in sel if r[metric] <= 0.01]
+                need = min(ok) if ok else f"> {max(planes)}"
+                print(f"{name}: {placement} planes, fp32, {metric}: 1% error needs {need} planes")
+        wins = sum(1 for a in rows for b in rows if a["scene"] == b["scene"] == name and a["planes"] == b["planes"]
+                   and a["precision"] == b["precision"] and a["placement"] == "interleaved" and b["placement"] == "uniform"
+                   and a["rmse_display"] < b["rmse_display"])
+        total = sum(1 for a in rows if a["scene"] == name and a["placement"] == "interleaved")
+        print(f"{name}: interleaved below uniform (4x4) in {wins} of {total} cases")
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed (pip install '.[bench]'): no plot")
+        return
+    fig, axes = plt.subplots(1, len(SCENES), figsize=(5 * len(SCENES), 4.3), squeeze=False)
+    marks = {"fp16": "^", "fp24": "s", "fp32": "o"}
+    for ax, name in zip(axes[0], SCENES):
+        sel = [r for r in rows if r["scene"] == name]
+        for r in sel:
+            ax.scatter(r["seconds"] * 1e3, r["rmse_display"], marker=marks[r["precision"]],
+                       color="tab:orange" if r["placement"] == "interleaved" else "tab:blue", s=22, alpha=0.8)
+        front = pareto([(r["seconds"], r["rmse_display"]) for r in sel])
+        fr = sorted((sel[i] for i in front), key=lambda r: r["seconds"])
+        ax.plot([r["seconds"] * 1e3 for r in fr], [r["rmse_display"] for r in fr], "k--", lw=1, label="Pareto front")
+        ax.axhline(0.01, color="grey", lw=0.8, ls=":")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(name)
+        ax.set_xlabel("median frame time (ms)")
+        ax.set_ylabel("relative RMSE vs reference (4x4 display)")
+        ax.grid(True, which="both", alpha=0.3)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], marker=m, ls="", color="k", label=p) for p, m in marks.items()]
+    handles += [Line2D([], [], marker="o", ls="", color="tab:blue", label="uniform"),
+                Line2D([], [], marker="o", ls="", color="tab:orange", label="interleaved"),
+                Line2D([], [], ls="--", color="k", label="Pareto front")]
+    axes[0][0].legend(handles=handles, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "error_vs_time.png"), dpi=110)
+    print(f"wrote {args.out}/error_vs_time.csv and error_vs_time.png")
+
+
+if __name__ == "__main__":
+    main()
