@@ -105,7 +105,8 @@ def light_np(light, P, sm=None, cookie=None):
         cs, ct = x / f32(light.outer_width), y / f32(light.outer_height)
         if not light.parallelrays:
             cs, ct = cs / zz, ct / zz
-        color = color * bilinear_numpy(cookie, 0.5 + 0.5 * cs, 0.5 - 0.5 * ct, light.cookiewrap == "wrap").astype(f32)
+        color = color * bilinear_numpy(cookie, 0.5 + 0.5 * cs + light.cookieoffset[0],
+                                       0.5 - 0.5 * ct + light.cookieoffset[1], light.cookiewrap == "wrap").astype(f32)
     if light.noiseamp > 0:
         if not _NOISE:
             _NOISE.append(noise_texture())

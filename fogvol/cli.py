@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
 from .errors import FieldError, FogvolError
 
@@ -46,12 +47,54 @@ def _apply_overrides(scene, args):
     return scene
 
 
+def cmd_sequence(args, scene) -> int:
+    import os
+
+    from . import io
+    from .sequence import FrameOptions, frame_path, parse_frames, preview_video, render_sequence
+
+    frames = parse_frames(args.frames, scene)
+    pattern = args.output
+    if args.threads is not None and args.threads < 1:
+        raise FogvolError("must be >= 1", field="--threads", value=args.threads)
+    opts = FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
+                        resolution=scene.camera.resolution if args.resolution else None,
+                        device=_device(args.device), threads=args.threads,
+                        preview=bool(args.preview_video), half=args.half)
+    stem = os.path.splitext(os.path.basename(pattern))[0].replace("#", "").rstrip("_.-") or "frames"
+    log = args.stats_log or os.path.join(os.path.dirname(os.path.abspath(pattern)), f"{stem}_stats.jsonl")
+    t0 = time.perf_counter()
+    results = render_sequence(args.scene, frames, pattern, opts, force=args.force,
+                              workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
+                              stats_log=log)
+    seconds = time.perf_counter() - t0
+    rendered = [r for r in results if not r.skipped]
+    if args.preview_video:
+        pngs = []
+        for n in frames:
+            exr = frame_path(pattern, n)
+            png = os.path.splitext(exr)[0] + ".png"
+            if not os.path.isfile(png):  # a frame completed by an earlier run
+                ch = io.read_exr(exr)
+                import numpy as np
+
+                io.write_png(png, np.stack([ch["R"], ch["G"], ch["B"]], -1))
+            pngs.append(png)
+        fps = scene.animation.fps if scene.animation else 24.0
+        preview_video(pngs, args.preview_video, fps)
+    print(f"{args.scene}: {len(frames)} frames ({len(rendered)} rendered, {len(results) - len(rendered)} already "
+          f"complete), {sum(r.fragments for r in rendered)} fragments shaded, {seconds:.2f} s -> {pattern}")
+    return 0
+
+
 def cmd_render(args) -> int:
     from . import io
     from .render import Renderer
     from .scene import load_scene
 
     scene = _apply_overrides(load_scene(args.scene), args)
+    if args.frames is not None or "#" in args.output:
+        return cmd_sequence(args, scene)
     io._check_writable(args.output, "EXR")
     if args.preview:
         io._check_writable(args.preview, "PNG preview")
@@ -164,6 +207,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     r.add_argument("--half", action="store_true", help="store colour layers as half floats")
     r.add_argument("--full-kernel", action="store_true", help="use the kernel with every feature compiled in")
+    r.add_argument("--frames", help="render a sequence: N, A-B or a list (default: the scene's [animation] range "
+                   "when -o has #s); -o names the frames, #### becoming the frame number")
+    r.add_argument("--force", action="store_true", help="re-render frames that are already complete")
+    r.add_argument("--workers", type=int, help="local Dask worker processes (default: one per core; 1 renders "
+                   "in this process)")
+    r.add_argument("--scheduler", help="send the frames to an existing Dask cluster, tcp://HOST:PORT")
+    r.add_argument("--preview-video", help="also encode the frames' previews into a video (needs ffmpeg)")
+    r.add_argument("--stats-log", help="per-frame JSON lines (default: <output stem>_stats.jsonl beside the frames)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_render)
 
     c = sub.add_parser("cost", help="ps_2_0 / R3x0 cost of a scene's sampling planes, or of a listing")

@@ -96,6 +96,8 @@ def read_exr(path: str) -> dict[str, np.ndarray]:
 
 def exr_is_complete(path: str, required=("R", "G", "B")) -> bool:
     """True when path is a readable EXR that holds the required channels."""
+    if not os.path.isfile(path):
+        return False
     try:
         ch = read_exr(path)
     except Exception:

@@ -96,6 +96,7 @@ class Uberlight:
     volumetric: bool = True  # false: the light lights surfaces only and scatters nothing (a cheap fill)
     cookie: object = None  # path to an EXR/PNG slide, or an (H, W, 3) float array
     cookiewrap: str = "clamp"  # "clamp" or "wrap"
+    cookieoffset: tuple = (0.0, 0.0)  # shifts the slide (s, t): animate it for moving foliage
     noiseamp: float = 0.0
     noisefreq: float = 4.0
     noiseoffset: tuple = (0.0, 0.0, 0.0)
@@ -141,6 +142,7 @@ class Uberlight:
         if isinstance(self.cookie, np.ndarray):
             self.cookie = _cookie_array(self.cookie)
         self.cookiewrap = F.choice("cookiewrap", self.cookiewrap, ("clamp", "wrap"))
+        self.cookieoffset = F.vector("cookieoffset", self.cookieoffset, 2)
         self.noiseamp = F.real("noiseamp", self.noiseamp, 0.0)
         self.noisefreq = F.real("noisefreq", self.noisefreq, 0.0, lo_open=True)
         self.noiseoffset = F.vector("noiseoffset", self.noiseoffset, 3)

@@ -134,7 +134,8 @@ def light_f64(light: Uberlight, P: np.ndarray, tex: Textures | None = None) -> n
         ct = y / light.outer_height
         if not light.parallelrays:
             cs, ct = cs / zz, ct / zz
-        color = color * bilinear_numpy(tex.cookie, 0.5 + 0.5 * cs, 0.5 - 0.5 * ct, light.cookiewrap == "wrap")
+        color = color * bilinear_numpy(tex.cookie, 0.5 + 0.5 * cs + light.cookieoffset[0],
+                                       0.5 - 0.5 * ct + light.cookieoffset[1], light.cookiewrap == "wrap")
     if light.noiseamp > 0 and tex is not None and tex.noise is not None:
         k = light.noisefreq / NOISE_PERIOD
         n = bilinear_numpy(tex.noise, k * (x + light.noiseoffset[0]), k * (y + light.noiseoffset[1]), True)

@@ -442,6 +442,17 @@ class Renderer:
         self._maps: dict = {}
         self.device = wp.get_device(device)
         self.threads = threads or default_threads()
+        self._build_meshes(scene)
+        self._pool = ThreadPoolExecutor(self.threads) if self.device.is_cpu and self.threads > 1 else None
+        self._loaded: set = set()
+        self._uploads: dict = {}  # textures already on the device
+        self.bands = self.threads * 8 if self._pool is not None else 1
+
+    @staticmethod
+    def _geometry_key(scene: Scene):
+        return tuple((m.file, id(m.vertices), id(m.mesh), m.to_world.tobytes(), m.albedo) for m in scene.meshes)
+
+    def _build_meshes(self, scene: Scene):
         v, f, alb = scene.geometry()
         self.has_mesh = len(f) > 0
         if self.has_mesh:
@@ -451,10 +462,15 @@ class Renderer:
         else:
             self.mesh = None
             self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
-        self._pool = ThreadPoolExecutor(self.threads) if self.device.is_cpu and self.threads > 1 else None
-        self._loaded: set = set()
-        self._uploads: dict = {}  # textures already on the device
-        self.bands = self.threads * 8 if self._pool is not None else 1
+        self._geometry = self._geometry_key(scene)
+        self._maps.clear()
+
+    def set_scene(self, scene: Scene):
+        """Render another state of the scene (a frame of its animation): the meshes are rebuilt only
+        when they changed."""
+        if self._geometry_key(scene) != self._geometry:
+            self._build_meshes(scene)
+        self.scene = scene
 
     def close(self):
         if self._pool is not None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields as dc_fields
 import numpy as np
 
 from . import fields as F
+from .animation import Animation, key_values, parse_animation, split_tracks
 from .errors import FieldError, FogvolError
 from .light import Blocker, ShadowMap, Uberlight
 
@@ -179,6 +180,13 @@ class Mesh:
             raise FieldError("file", self.file, "give exactly one of file, vertices+faces or mesh")
         self._geometry = None
 
+    def replace(self, **changes) -> "Mesh":
+        keep = {f.name: getattr(self, f.name) for f in dc_fields(self)}
+        if any(k in changes for k in ("translate", "rotate", "scale")) and "matrix" not in changes:
+            keep["matrix"] = None
+        keep.update(changes)
+        return Mesh(**keep)
+
     def geometry(self) -> tuple[np.ndarray, np.ndarray]:
         """World-space (V, 3) float64 vertices and (F, 3) int32 faces, loaded once."""
         if self._geometry is None:
@@ -207,11 +215,22 @@ def _checked_arrays(v: np.ndarray, f: np.ndarray, name: str):
     return v, f
 
 
-def load_mesh_file(path: str, shown: str):
-    import trimesh  # heavy import, only when a scene has mesh files
+_MESH_FILES: dict = {}
 
+
+def load_mesh_file(path: str, shown: str):
+    """A mesh file's (vertices, faces), read once per file version."""
     if not os.path.isfile(path):
         raise FieldError("file", shown, f"no such mesh file ({path})")
+    key = (os.path.abspath(path), os.path.getmtime(path))
+    if key not in _MESH_FILES:
+        _MESH_FILES[key] = _read_mesh_file(path, shown)
+    return _MESH_FILES[key]
+
+
+def _read_mesh_file(path: str, shown: str):
+    import trimesh  # heavy import, only when a scene has mesh files
+
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
@@ -250,6 +269,7 @@ class Scene:
     meshes: list = field(default_factory=list)
     render: RenderSettings = field(default_factory=RenderSettings)
     path: str | None = None  # the file it came from, for messages
+    animation: Animation | None = None  # keyframed parameters, frame rate and range
 
     def __post_init__(self):
         for name, cls in (("camera", Camera), ("medium", Medium), ("render", RenderSettings)):
@@ -263,6 +283,33 @@ class Scene:
 
     def replace(self, **changes) -> "Scene":
         return _replace(self, changes)
+
+    @property
+    def animated(self) -> bool:
+        return self.animation is not None and bool(self.animation.tracks)
+
+    def at(self, time: float) -> "Scene":
+        """The scene with every track evaluated at ``time`` (seconds)."""
+        if not self.animated:
+            return self
+        groups: dict = {}
+        for (kind, index, name), track in self.animation.tracks.items():
+            groups.setdefault((kind, index), {})[name] = track.at(time)
+        cam, med = self.camera, self.medium
+        lights, meshes = list(self.lights), list(self.meshes)
+        for (kind, index), changes in groups.items():
+            if kind == "camera":
+                cam = cam.replace(**changes)
+            elif kind == "medium":
+                med = med.replace(**changes)
+            elif kind == "light":
+                lights[index] = lights[index].replace(**changes)
+            elif kind == "mesh":
+                meshes[index] = meshes[index].replace(**changes)
+        return _replace(self, dict(camera=cam, medium=med, lights=lights, meshes=meshes))
+
+    def frame(self, n: int) -> "Scene":
+        return self.at(self.animation.time(n)) if self.animation else self
 
     def geometry(self):
         """All meshes in world space: vertices (V, 3), faces (F, 3), per-face albedo (F, 3)."""
@@ -291,7 +338,7 @@ def _replace(obj, changes):
 # TOML
 # --------------------------------------------------------------------------------------------------
 
-_TOP = {"camera", "medium", "render", "light", "mesh"}
+_TOP = {"camera", "medium", "render", "light", "mesh", "animation"}
 _INPUT_ONLY = {"base_dir", "vertices", "faces", "mesh", "matrix"}
 
 
@@ -299,7 +346,9 @@ def _allowed(cls, exclude=()):
     return {f.name for f in dc_fields(cls)} - set(exclude)
 
 
-def _build(cls, table, file, where, allowed, required=(), extra=None):
+def _build(cls, table, file, where, allowed, required=(), extra=None, tracks=None, track_key=None):
+    """Build ``cls`` from a TOML table; fields given as tracks (animation keys) go to ``tracks``
+    under (track_key..., field) after every key value has been checked."""
     if not isinstance(table, dict):
         raise FogvolError("must be a table", file=file, field=where, value=table)
     for key in table:
@@ -308,12 +357,24 @@ def _build(cls, table, file, where, allowed, required=(), extra=None):
     for key in required:
         if key not in table:
             raise FogvolError("missing required field", file=file, field=f"{where}.{key}", value=None)
-    kwargs = dict(table)
+    static, found = split_tracks(table, file, where)
+    if found and tracks is None:
+        name = next(iter(found))
+        raise FogvolError("cannot be animated", file=file, field=f"{where}.{name}", value=table[name])
+    kwargs = dict(static)
     kwargs.update(extra or {})
     try:
-        return cls(**kwargs)
+        obj = cls(**kwargs)
     except FieldError as e:
         raise e.located(file, where) from None
+    for name, track in found.items():
+        for i, value in enumerate(key_values(track)):
+            try:
+                cls(**{**kwargs, name: value})
+            except FieldError as e:
+                raise FogvolError(e.reason, file=file, field=f"{where}.{name}.keys[{i}]", value=value) from None
+        tracks[track_key + (name,)] = track
+    return obj
 
 
 def _frame_keys(table, file, where):
@@ -339,8 +400,12 @@ def scene_from_dict(doc: dict, file: str = "<scene>", base_dir: str = "") -> Sce
         raise FogvolError("missing required table [camera]", file=file, field="camera", value=None)
     if "medium" not in doc:
         raise FogvolError("missing required table [medium]", file=file, field="medium", value=None)
-    camera = _build(Camera, doc["camera"], file, "camera", _allowed(Camera), required=("position", "look_at"))
-    medium = _build(Medium, doc["medium"], file, "medium", _allowed(Medium))
+    anim = parse_animation(doc.get("animation", {}), file)
+    tracks = anim.tracks
+    camera = _build(Camera, doc["camera"], file, "camera", _allowed(Camera), required=("position", "look_at"),
+                    tracks=tracks, track_key=("camera", None))
+    medium = _build(Medium, doc["medium"], file, "medium", _allowed(Medium), tracks=tracks,
+                    track_key=("medium", None))
     render = _build(RenderSettings, doc.get("render", {}), file, "render", _allowed(RenderSettings))
 
     lights = []
@@ -363,17 +428,19 @@ def scene_from_dict(doc: dict, file: str = "<scene>", base_dir: str = "") -> Sce
                 raise FogvolError(f"no such cookie file ({t['cookie']})", file=file, field=f"{where}.cookie",
                                   value=doc["light"][i]["cookie"] if isinstance(doc["light"], list) else t["cookie"])
         lights.append(_build(Uberlight, t, file, where, _allowed(Uberlight, {"blockers", "shadow"}) - set(),
-                             required=("position",), extra={"shadow": shadow, "blockers": blockers}))
+                             required=("position",), extra={"shadow": shadow, "blockers": blockers},
+                             tracks=tracks, track_key=("light", i)))
 
     meshes = []
     for i, t in enumerate(_list_of_tables(doc, "mesh", file)):
         where = f"mesh[{i}]"
         allowed = _allowed(Mesh, {"base_dir", "vertices", "faces", "mesh"})
-        m = _build(Mesh, t, file, where, allowed, required=("file",), extra={"base_dir": base_dir})
+        m = _build(Mesh, t, file, where, allowed, required=("file",), extra={"base_dir": base_dir},
+                   tracks=tracks, track_key=("mesh", i))
         meshes.append(m)
 
-    scene = Scene(camera=camera, medium=medium, lights=lights, meshes=meshes, render=render, path=file)
-    return scene
+    return Scene(camera=camera, medium=medium, lights=lights, meshes=meshes, render=render, path=file,
+                 animation=anim if ("animation" in doc or tracks) else None)
 
 
 def load_scene(path: str) -> Scene:

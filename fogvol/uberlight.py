@@ -209,6 +209,7 @@ class LightParams:
     sm_six: float  # 1/6: the cube faces' atlas
     # interpolator-side constants (texture coordinates, transforms): fp32
     cookie_scale: wp.vec2
+    cookie_offset: wp.vec2
     noise_scale: float
     noise_offset: wp.vec2
     sm_tex: wp.vec4  # texel-space coordinates: X = (x Px + y Pz) / w, Y = (z Py + w' Pz) / w
@@ -308,6 +309,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
     off = np.asarray(light.noiseoffset)
     interp = dict(
         cookie_scale=(0.5 / A, 0.5 / B),
+        cookie_offset=tuple(light.cookieoffset),
         noise_scale=scale,
         noise_offset=(scale * off[0], scale * off[1]),
         sm_res=shadow_map.resolution if shadow_map is not None else 1,
@@ -765,7 +767,8 @@ def light_function(F: Features):
                     izt = 1.0 / wp.max(P[2], 1.0e-30)
                     cs = cs * izt
                     ct = ct * izt
-                slide = r3(sample_rgb(lp.cookie, 0.5 + cs, 0.5 - ct, lp.cookie_wrap))
+                slide = r3(sample_rgb(lp.cookie, 0.5 + cs + lp.cookie_offset[0], 0.5 - ct + lp.cookie_offset[1],
+                                      lp.cookie_wrap))
                 lcol = mul3(lcol, slide)
 
         # 7. noise (z zeroed: projected along the light's axis)

@@ -283,11 +283,11 @@ def interpolated_inputs(lc: LightConstants, P: np.ndarray, view: np.ndarray, par
     vw = np.asarray(view, np.float32)
     w = np.zeros_like(x) if par_cos is None else np.asarray(par_cos, np.float32)
     out["VIEW"] = np.stack([vw[:, 0], vw[:, 1], vw[:, 2], w], 1)
-    cs = it["cookie_scale"]
+    cs, co = it["cookie_scale"], it["cookie_offset"]
     if f.parallel:
-        out["PC"] = np.stack([0.5 + x * cs[0], 0.5 - y * cs[1], zero, one], 1)
+        out["PC"] = np.stack([0.5 + co[0] + x * cs[0], 0.5 + co[1] - y * cs[1], zero, one], 1)
     else:
-        out["PC"] = np.stack([0.5 * z + x * cs[0], 0.5 * z - y * cs[1], zero, z], 1)
+        out["PC"] = np.stack([(0.5 + co[0]) * z + x * cs[0], (0.5 + co[1]) * z - y * cs[1], zero, z], 1)
     ns, no = it["noise_scale"], it["noise_offset"]
     out["PN"] = np.stack([x * ns + no[0], y * ns + no[1], zero, one], 1)
     st, sp = it["sm_tex"], it["sm_par"]
