@@ -137,8 +137,12 @@ def _clean_stale_temporaries(pattern: str):
 
 def render_sequence(scene_path: str, frames: list, pattern: str, opts: FrameOptions, *, force: bool = False,
                     workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-                    stats_log: str | None = None, retries: int = 2) -> list:
-    """Render the frames, skipping complete ones; returns FrameResults in frame order."""
+                    stats_log: str | None = None, retries: int = 2, use_dask: bool | None = None,
+                    client=None) -> list:
+    """Render the frames, skipping complete ones; returns FrameResults in frame order.
+
+    In process when ``workers`` is 1 (and no scheduler), else on Dask; ``use_dask`` forces either,
+    ``client`` uses a Dask client the caller set up (a cluster of GPU workers, say)."""
     from . import io
 
     out_dir = os.path.dirname(os.path.abspath(pattern)) or "."
@@ -184,11 +188,11 @@ def render_sequence(scene_path: str, frames: list, pattern: str, opts: FrameOpti
         emit_in_order()
         if not todo:
             pass
-        elif scheduler is None and (workers or 1) == 1:
+        elif client is None and not (use_dask if use_dask is not None else (scheduler or (workers or 1) > 1)):
             for n, p in todo:
                 done(render_frame(scene_path, n, p, opts))
         else:
-            _run_dask(scene_path, todo, opts, workers, scheduler, retries, done)
+            _run_dask(scene_path, todo, opts, workers, scheduler, retries, done, client)
     finally:
         if bar is not None:
             bar.close()
@@ -197,13 +201,16 @@ def render_sequence(scene_path: str, frames: list, pattern: str, opts: FrameOpti
     return [results[n] for n in frames if n in results]
 
 
-def _run_dask(scene_path, todo, opts, workers, scheduler, retries, done):
+def _run_dask(scene_path, todo, opts, workers, scheduler, retries, done, client=None):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover - a declared dependency
         raise FogvolError("Dask distributed is not installed (pip install 'dask[distributed]')") from None
     cluster = None
-    if scheduler is None:
+    own = client is None
+    if client is not None:
+        worker_opts = opts
+    elif scheduler is None:
         n = workers or (os.cpu_count() or 1)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=40)
@@ -226,7 +233,8 @@ def _run_dask(scene_path, todo, opts, workers, scheduler, retries, done):
         client.cancel(futures)
         raise
     finally:
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
 
