@@ -37,6 +37,17 @@ class ShadowMap:
         self.filter = F.choice("filter", self.filter, ("nearest", "bilinear"))
 
 
+def _check_superellipse(obj):
+    """width, height, wedge, hedge and roundness of a light's cross-section or a blocker."""
+    for name in ("width", "height", "wedge", "hedge"):
+        setattr(obj, name, F.real(name, getattr(obj, name), 0.0))
+    if obj.width + obj.wedge <= 0.0:
+        raise FieldError("width", obj.width, "width + wedge must be > 0")
+    if obj.height + obj.hedge <= 0.0:
+        raise FieldError("height", obj.height, "height + hedge must be > 0")
+    obj.roundness = F.real("roundness", obj.roundness, 0.0, MAX_ROUNDNESS)
+
+
 def _frame(prefix: str, position, aim, up, matrix) -> np.ndarray:
     if matrix is not None:
         return F.rigid(f"{prefix}matrix", F.matrix4(f"{prefix}matrix", matrix))
@@ -60,13 +71,7 @@ class Blocker:
 
     def __post_init__(self):
         self.to_world = _frame("", self.position, self.aim, self.up, self.matrix)
-        self.width = F.real("width", self.width, 0.0)
-        self.height = F.real("height", self.height, 0.0)
-        self.wedge = F.real("wedge", self.wedge, 0.0)
-        self.hedge = F.real("hedge", self.hedge, 0.0)
-        if self.width + self.wedge <= 0.0 or self.height + self.hedge <= 0.0:
-            raise FieldError("width", self.width, "width+wedge and height+hedge must be > 0")
-        self.roundness = F.real("roundness", self.roundness, 0.0, MAX_ROUNDNESS)
+        _check_superellipse(self)
 
 
 @dataclass
@@ -125,15 +130,7 @@ class Uberlight:
             raise FieldError("parallelrays", True, "needs type = 'spot' (an omni light has no direction)")
         self.shearx = F.real("shearx", self.shearx)
         self.sheary = F.real("sheary", self.sheary)
-        self.width = F.real("width", self.width, 0.0)
-        self.height = F.real("height", self.height, 0.0)
-        self.wedge = F.real("wedge", self.wedge, 0.0)
-        self.hedge = F.real("hedge", self.hedge, 0.0)
-        if self.width + self.wedge <= 0.0:
-            raise FieldError("width", self.width, "width + wedge must be > 0")
-        if self.height + self.hedge <= 0.0:
-            raise FieldError("height", self.height, "height + hedge must be > 0")
-        self.roundness = F.real("roundness", self.roundness, 0.0, MAX_ROUNDNESS)
+        _check_superellipse(self)
         self.beamdistribution = F.real("beamdistribution", self.beamdistribution, 0.0, 1.0e4)
         self.shadowcolor = F.color("shadowcolor", self.shadowcolor)
         self.volumetric = F.boolean("volumetric", self.volumetric)

@@ -8,6 +8,7 @@ precision; the shader rounds the fetched value.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 import warp as wp
@@ -37,26 +38,7 @@ def texel_coord(u: float, n: int):
 
 
 @wp.func(inline=True)
-def sample_scalar(tex: wp.array2d(dtype=float), u: float, v: float, wrap: int):
-    h = tex.shape[0]
-    w = tex.shape[1]
-    x = texel_coord(u, w)
-    y = texel_coord(v, h)
-    x0 = wp.floor(x)
-    y0 = wp.floor(y)
-    fx = x - x0
-    fy = y - y0
-    i0 = texel_index(int(x0), w, wrap)
-    i1 = texel_index(int(x0) + 1, w, wrap)
-    j0 = texel_index(int(y0), h, wrap)
-    j1 = texel_index(int(y0) + 1, h, wrap)
-    top = tex[j0, i0] + fx * (tex[j0, i1] - tex[j0, i0])
-    bot = tex[j1, i0] + fx * (tex[j1, i1] - tex[j1, i0])
-    return top + fy * (bot - top)
-
-
-@wp.func(inline=True)
-def sample_rgb(tex: wp.array2d(dtype=wp.vec3), u: float, v: float, wrap: int):
+def sample_bilinear(tex: wp.array2d(dtype=Any), u: float, v: float, wrap: int):
     h = tex.shape[0]
     w = tex.shape[1]
     x = texel_coord(u, w)

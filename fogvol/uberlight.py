@@ -35,7 +35,7 @@ import warp as wp
 
 from .light import Uberlight
 from .precision import round_to, shader_ops
-from .textures import noise_texture, sample_rgb, sample_scalar, load_cookie, NOISE_PERIOD
+from .textures import NOISE_PERIOD, load_cookie, noise_texture, sample_bilinear
 
 MAX_BLOCKERS = 8  # blockers a light may carry (the full kernel loops over a runtime count)
 SQUARE_ROUNDNESS = 1e-6  # below this the classic square-case formula is used
@@ -574,55 +574,38 @@ def light_function(F: Features):
         return wp.vec3(X, Y, face)
 
     @wp.func(inline=True)
+    def shadow_coords(lp: LightParams, P: wp.vec3, omni: int, parallel: int, shader_divide: int):
+        # (X, Y, face) in texel space: from the cube face selection (omni, face 0-5), else from the
+        # interpolator (face -1), a radial spot's projective divide done by the shader (rounded,
+        # as the filtering shader must) or by the texture unit (texldp: fp32)
+        if omni != 0:
+            return cube_coords(lp, P)
+        tx = lp.sm_tex[0] * P[0] + lp.sm_tex[1] * P[2]
+        ty = lp.sm_tex[2] * P[1] + lp.sm_tex[3] * P[2]
+        if parallel != 0:
+            return wp.vec3(tx + lp.sm_par[0], ty + lp.sm_par[1], -1.0)
+        if shader_divide != 0:
+            w = rcp(mx(P[2], lp.tiny))
+            return wp.vec3(mul(tx, w), mul(ty, w), -1.0)
+        iz = 1.0 / wp.max(P[2], 1.0e-30)
+        return wp.vec3(tx * iz, ty * iz, -1.0)
+
+    @wp.func(inline=True)
     def shadow_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int, nearest: int):
         dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
-        face = int(-1)
-        X = float(0.0)
-        Y = float(0.0)
-        if omni != 0:
-            c = cube_coords(lp, P)
-            X = c[0]
-            Y = c[1]
-            face = int(c[2])
-        else:
-            # texel-space coordinates from the interpolator (projective for a radial spot)
-            tx = lp.sm_tex[0] * P[0] + lp.sm_tex[1] * P[2]
-            ty = lp.sm_tex[2] * P[1] + lp.sm_tex[3] * P[2]
-            if parallel != 0:
-                X = tx + lp.sm_par[0]
-                Y = ty + lp.sm_par[1]
-            else:
-                w = rcp(mx(P[2], lp.tiny))
-                X = mul(tx, w)
-                Y = mul(ty, w)
-        return shadow_pcf(lp, face, X, Y, dref, omni, nearest)
+        c = shadow_coords(lp, P, omni, parallel, 1)
+        return shadow_pcf(lp, int(c[2]), c[0], c[1], dref, omni, nearest)
 
     @wp.func(inline=True)
     def shadow_nearest_lookup(lp: LightParams, P: wp.vec3, d: float, omni: int, parallel: int):
-        # one texld at the nearest texel; the texture unit addresses it in fp32
+        # one texld at the nearest texel
         dref = mad(d, lp.shadow_ref[0], lp.shadow_ref[1])
-        face = int(-1)
-        X = float(0.0)
-        Y = float(0.0)
-        if omni != 0:
-            c = cube_coords(lp, P)
-            X = c[0]
-            Y = c[1]
-            face = int(c[2])
-        else:
-            tx = lp.sm_tex[0] * P[0] + lp.sm_tex[1] * P[2]
-            ty = lp.sm_tex[2] * P[1] + lp.sm_tex[3] * P[2]
-            if parallel != 0:
-                X = tx + lp.sm_par[0]
-                Y = ty + lp.sm_par[1]
-            else:
-                iz = 1.0 / wp.max(P[2], 1.0e-30)
-                X = tx * iz
-                Y = ty * iz
+        c = shadow_coords(lp, P, omni, parallel, 0)
         if omni != 0:  # the shader computes the face's texture coordinates
-            return shadow_tap(lp, face, mad(X, lp.sm_k[0], lp.sm_k[1]), mad(Y, lp.sm_k[0], lp.sm_k[1]), dref)
+            return shadow_tap(lp, int(c[2]), mad(c[0], lp.sm_k[0], lp.sm_k[1]), mad(c[1], lp.sm_k[0], lp.sm_k[1]),
+                              dref)
         inv = 1.0 / float(lp.sm_res)
-        return shadow_tap(lp, face, (wp.floor(X + 0.5) + 0.5) * inv, (wp.floor(Y + 0.5) + 0.5) * inv, dref)
+        return shadow_tap(lp, -1, (wp.floor(c[0] + 0.5) + 0.5) * inv, (wp.floor(c[1] + 0.5) + 0.5) * inv, dref)
 
     @wp.func(inline=True)
     def blocker_factor(b: BlockerParams, P: wp.vec3, lp: LightParams, parallel: int, rounded: int):
@@ -767,7 +750,7 @@ def light_function(F: Features):
                     izt = 1.0 / wp.max(P[2], 1.0e-30)
                     cs = cs * izt
                     ct = ct * izt
-                slide = r3(sample_rgb(lp.cookie, 0.5 + cs + lp.cookie_offset[0], 0.5 - ct + lp.cookie_offset[1],
+                slide = r3(sample_bilinear(lp.cookie, 0.5 + cs + lp.cookie_offset[0], 0.5 - ct + lp.cookie_offset[1],
                                       lp.cookie_wrap))
                 lcol = mul3(lcol, slide)
 
@@ -775,7 +758,7 @@ def light_function(F: Features):
         if wp.static(full or F.noise):
             nu = P[0] * lp.noise_scale + lp.noise_offset[0]
             nv = P[1] * lp.noise_scale + lp.noise_offset[1]
-            nval = R(sample_scalar(lp.noise, nu, nv, 1))
+            nval = R(sample_bilinear(lp.noise, nu, nv, 1))
             nf = smooth(sat(mad(nval, lp.noise_mad[0], lp.noise_mad[1])))
             if wp.static(full):
                 nf = wp.where(lp.noise_on != 0, nf, 1.0)

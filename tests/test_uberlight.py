@@ -221,7 +221,7 @@ def test_omni_has_no_cross_section_and_cookie_is_not_mirrored():
     assert out[0] > 0.99 and out[1] < 0.01
 
 
-FEATURE_FUNCS = {"cookie": "sample_rgb", "noise": "sample_scalar", "shadow": "shadow_lookup",
+FEATURE_FUNCS = {"cookie": "sample_bilinear", "noise": "sample_bilinear", "shadow": "shadow_lookup",
                  "blockers": "blocker_factor", "square": "keep_square", "rounded": "clip_rounded"}
 
 
