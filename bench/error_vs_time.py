@@ -17,7 +17,6 @@ import argparse
 import csv
 import os
 
-import numpy as np
 
 from _common import ROOT, SCENES, median_time, scene_path, table
 

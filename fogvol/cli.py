@@ -135,7 +135,7 @@ def _listing_counts(name: str):
 def cmd_cost(args) -> int:
     import json
 
-    from .cost.listings import NAMED, compose, listing_name
+    from .cost.listings import NAMED, listing_name
     from .cost.model import Part, scene_cost
     from .scene import load_scene
     from .uberlight import features_of

@@ -191,7 +191,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
         return _RENDER_KERNELS[key]
     light = light_function(F)
     O = shader_ops(F.precision, F.rounding)
-    mul, mad, rsq, ex2, mx, dp3, scl3, mul3, sub = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3, O.sub
+    mul, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
     parallel_static = F.parallel
     full = F.full
 

@@ -339,7 +339,6 @@ def _replace(obj, changes):
 # --------------------------------------------------------------------------------------------------
 
 _TOP = {"camera", "medium", "render", "light", "mesh", "animation"}
-_INPUT_ONLY = {"base_dir", "vertices", "faces", "mesh", "matrix"}
 
 
 def _allowed(cls, exclude=()):
@@ -423,11 +422,12 @@ def scene_from_dict(doc: dict, file: str = "<scene>", base_dir: str = "") -> Sce
             _frame_keys(bt, file, f"{where}.blocker[{j}]")
             blockers.append(_build(Blocker, bt, file, f"{where}.blocker[{j}]", _allowed(Blocker)))
         if isinstance(t.get("cookie"), str):
-            t["cookie"] = os.path.join(base_dir, t["cookie"])
+            given = t["cookie"]
+            t["cookie"] = os.path.join(base_dir, given)
             if not os.path.isfile(t["cookie"]):
                 raise FogvolError(f"no such cookie file ({t['cookie']})", file=file, field=f"{where}.cookie",
-                                  value=doc["light"][i]["cookie"] if isinstance(doc["light"], list) else t["cookie"])
-        lights.append(_build(Uberlight, t, file, where, _allowed(Uberlight, {"blockers", "shadow"}) - set(),
+                                  value=given)
+        lights.append(_build(Uberlight, t, file, where, _allowed(Uberlight, {"blockers", "shadow"}),
                              required=("position",), extra={"shadow": shadow, "blockers": blockers},
                              tracks=tracks, track_key=("light", i)))
 

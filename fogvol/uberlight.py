@@ -28,7 +28,7 @@ Stable forms chosen where the classic formulas break (DESIGN.md §1, "known trap
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp

@@ -4,7 +4,6 @@ and through the float64 reference: smoothstep, depth window, falloff, beam, supe
 import math
 
 import numpy as np
-import pytest
 
 import fogvol as fv
 from fogvol.reference import light_f64

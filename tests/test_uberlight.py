@@ -11,7 +11,6 @@ Where the model is well conditioned (S <= 10 |f|) fp32 must also be within 1e-5 
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
