@@ -51,9 +51,6 @@ class View:
 
 @wp.struct
 class LightFrame:
-    x0: int  # scissor origin of this launch
-    y0: int
-    slot: int  # this launch's row of the per-plane counters (CPU launches run concurrently)
     fog: int  # 0: the light lights surfaces only
     origin: wp.vec3  # camera position in light space
     dir_f: wp.vec3  # light-space ray direction per unit view depth = dir_f + sx dir_x + sy dir_y
@@ -215,14 +212,15 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
         return scl3(E, mul(att, p))
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
-    def shade_light(view: View, fr: LightFrame, lp: LightParams, depth: wp.array2d(dtype=float),
+    def shade_light(view: View, x0: int, y0: int, slot: int, fr: LightFrame, lp: LightParams,
+                    depth: wp.array2d(dtype=float),
                     normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float)):
         ty_, tx_ = wp.tid()
-        px = tx_ + fr.x0
-        py = ty_ + fr.y0
+        px = tx_ + x0
+        py = ty_ + y0
         parallel = int(wp.static(1 if parallel_static else 0))
         if wp.static(full):
             parallel = lp.parallel
@@ -281,13 +279,13 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
         if k_ras >= k_lo:
             fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
             if wp.static(stats):
-                wp.atomic_add(counts, fr.slot, k_lo, 1)
-                wp.atomic_add(counts, fr.slot, k_ras + 1, -1)
+                wp.atomic_add(counts, slot, k_lo, 1)
+                wp.atomic_add(counts, slot, k_ras + 1, -1)
         if k_hi >= k_lo:
             shaded[py, px] = shaded[py, px] + float(k_hi - k_lo + 1)
             if wp.static(stats):
-                wp.atomic_add(counts, fr.slot, nk + 1 + k_lo, 1)
-                wp.atomic_add(counts, fr.slot, nk + 1 + k_hi + 1, -1)
+                wp.atomic_add(counts, slot, nk + 1 + k_lo, 1)
+                wp.atomic_add(counts, slot, nk + 1 + k_hi + 1, -1)
             # uniform slabs share one transmittance and weight; the last may end at the surface
             ds_u = fr.spacing * lr
             T_u = wp.exp(-fr.sigma_t * ds_u)
@@ -428,6 +426,22 @@ def _host(a):
     return a.numpy() if isinstance(a, wp.array) else a
 
 
+def _key(obj):
+    """A hashable snapshot of a scene object's fields (identity for large arrays), so that an object
+    changed in place is not mistaken for the one cached."""
+    return tuple((k, _freeze(v)) for k, v in vars(obj).items() if not k.startswith("_"))
+
+
+def _freeze(v):
+    if isinstance(v, np.ndarray):
+        return (v.shape, v.dtype.str, v.tobytes() if v.size <= 64 else id(v))
+    if isinstance(v, (list, tuple)):
+        return tuple(_freeze(x) for x in v)
+    if hasattr(v, "__dataclass_fields__"):
+        return _key(v)
+    return v
+
+
 def default_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
@@ -446,6 +460,7 @@ class Renderer:
         self._pool = ThreadPoolExecutor(self.threads) if self.device.is_cpu and self.threads > 1 else None
         self._loaded: set = set()
         self._uploads: dict = {}  # textures already on the device
+        self._setup_cache: dict = {}  # per-light host-side setup of a frame
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
@@ -464,6 +479,7 @@ class Renderer:
             self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._geometry = self._geometry_key(scene)
         self._maps.clear()
+        self._setup_cache = {}
 
     def set_scene(self, scene: Scene):
         """Render another state of the scene (a frame of its animation): the meshes are rebuilt only
@@ -588,6 +604,33 @@ class Renderer:
             out.append((fp, PL.place_planes(fp, planes, float(far[i]), kind, focus)))
         return out
 
+    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full):
+        """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds),
+        or None where the light is not seen. Kept while the light, camera, medium and settings stay
+        the same, so a repeated frame spends its host time on launches only."""
+        sc = self.scene
+        base = (_key(sc.camera), _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement,
+                stats, full)
+        keys = [(_key(light),) + base for light in sc.lights]
+        missing = [i for i, k in enumerate(keys) if k not in self._setup_cache]
+        if missing:
+            placed = self._place_all([sc.lights[i] for i in missing], depth, planes, placement)
+            if len(self._setup_cache) > 256:
+                self._setup_cache.clear()
+            for i, (fp, ps) in zip(missing, placed):
+                light = sc.lights[i]
+                if ps is None:
+                    self._setup_cache[keys[i]] = None
+                    continue
+                F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
+                sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
+                lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
+                fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
+                kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
+                bounds = wp.array(ps.bounds.astype(np.float32), dtype=float, device=self.device)
+                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds)
+        return [self._setup_cache[k] for k in keys]
+
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
                jitter: bool | None = None, placement: str | None = None, stats: bool = False,
@@ -613,27 +656,15 @@ class Renderer:
         fill = wp.zeros((H, W), dtype=float, device=dev)
         shaded = wp.zeros((H, W), dtype=float, device=dev)
         light_stats = []
-        placed = self._place_all(sc.lights, depth, planes, placement)
         pending = []
-        for light, (fp, ps) in zip(sc.lights, placed):
-            if ps is None:
+        for light, setup in zip(sc.lights, self._setups(depth, planes, precision, rounding, jitter, placement,
+                                                        stats, full)):
+            if setup is None:
                 continue
-            F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
-            sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
-            lp = to_params(light, light_constants(light, F, sm), dev, self._uploads)
-            fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
-            kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
+            fp, ps, F, lp, fr, kernel, bounds = setup
             counts = wp.zeros((self.bands if stats else 1, 2 * planes + 2 if stats else 1), dtype=int, device=dev)
-            bounds = wp.array(ps.bounds.astype(np.float32), dtype=float, device=dev)
-
-            def inputs(ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds):
-                tile = LightFrame()
-                for name in LightFrame.vars:
-                    setattr(tile, name, getattr(fr, name))
-                tile.x0, tile.y0, tile.slot = ox, oy, band
-                return [view, tile, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds]
-
-            self._launch_tiled(kernel, fp.rect, inputs)
+            self._launch_tiled(kernel, fp.rect, lambda ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds: [
+                view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds])
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect)
             light_stats.append(st)
