@@ -451,6 +451,8 @@ class Renderer:
 
     def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None,
                  reuse_shadow_maps: bool = True):
+        """``reuse_shadow_maps=False`` renders every frame from scratch (shadow maps included), as
+        for a light that moves every frame."""
         self.scene = scene
         self.reuse_shadow_maps = reuse_shadow_maps
         self._maps: dict = {}
@@ -612,6 +614,8 @@ class Renderer:
         base = (_key(sc.camera), _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement,
                 stats, full)
         keys = [(_key(light),) + base for light in sc.lights]
+        if not self.reuse_shadow_maps:  # nothing carries over between frames
+            self._setup_cache.clear()
         missing = [i for i, k in enumerate(keys) if k not in self._setup_cache]
         if missing:
             placed = self._place_all([sc.lights[i] for i in missing], depth, planes, placement)
