@@ -36,6 +36,7 @@ def atomic_write(path: str, what: str, write_fn):
     os.close(fd)
     try:
         write_fn(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; the output gets the usual mode
         os.replace(tmp, path)
     except FogvolError:
         _remove(tmp)
@@ -45,6 +46,12 @@ def atomic_write(path: str, what: str, write_fn):
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
         raise FogvolError(f"cannot write {what}: {type(exc).__name__}: {exc}".split("\n")[0], file=path) from None
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _remove(p):

@@ -125,3 +125,20 @@ def test_killed_run_resumes_without_corrupt_or_missing_frames(tmp_path):
     render_sequence(SWEEP, list(range(n)), str(clean / "f_####.exr"), OPTS, workers=1, progress=False)
     for x, y in zip(frames_of(tmp_path, n), frames_of(clean, n)):
         assert np.array_equal(x, y)
+
+
+def test_preview_video_and_file_modes(tmp_path):
+    import stat
+
+    from conftest import run_cli
+
+    out = tmp_path / "v_##.exr"
+    r = run_cli("render", SWEEP, "--frames", "0-3", "-o", str(out), "--resolution", "32x18", "--planes", "8",
+                "--workers", "1", "--quiet", "--preview-video", str(tmp_path / "v.mp4"))
+    assert r.returncode == 0, r.stderr
+    video = (tmp_path / "v.mp4").read_bytes()
+    assert len(video) > 100 and video[4:8] == b"ftyp"  # an MP4 container
+    mask = os.umask(0)
+    os.umask(mask)
+    for f in (frame_path(str(out), 0), tmp_path / "v.mp4"):  # the usual mode, not mkstemp's private one
+        assert stat.S_IMODE(os.stat(f).st_mode) == 0o666 & ~mask
