@@ -27,9 +27,10 @@ def analytic_image(scene, I0):
     to_light = np.asarray(light.position) - np.asarray(cam.position)
     D = np.linalg.norm(to_light)
     gamma = np.arccos(np.clip(unit @ (to_light / D), -1, 1))
-    x = cam.far * lr  # no surfaces: every ray runs to the far plane
     med = scene.medium
-    L = airlight(I0, med.sigma_s, med.sigma_t, D, gamma, x)
+    # no surfaces: every ray runs from the near plane to the far plane
+    L = (airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.far * lr)
+         - airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.near * lr))
     return np.repeat(L[..., None], 3, axis=-1)
 
 
@@ -55,7 +56,7 @@ def test_special_function_by_hand():
 def test_reference_matches_the_closed_form(cfg):
     sc = omni_scene(*cfg, res=(32, 18))
     ref = render_reference(sc, samples=1024)
-    assert relative_rmse(ref.fog, analytic_image(sc, cfg[3])) < 2e-3
+    assert relative_rmse(ref.fog, analytic_image(sc, cfg[3])) < 1e-4
 
 
 @pytest.mark.parametrize("cfg", CONFIGS)
