@@ -124,26 +124,26 @@ def run_numpy(sc, R, planes):
     return time.perf_counter() - t, fog + surf  # the plane and surface passes; maps and depth are shared inputs
 
 
-def coverage_case(device, threads):
+def coverage_case(device, threads, res=(640, 360), planes=128):
     """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
     the frame with it minus the frame without it (same meshes: primary rays are not the light's)."""
     import trimesh
 
     floor = trimesh.creation.box(extents=(60, 0.1, 60))
-    cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=(640, 360), near=0.1, far=60)
+    cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=res, near=0.1, far=60)
     med = fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3)
     meshes = [fv.Mesh(mesh=floor, translate=(0, -0.05, 0))]
     reps = 20 if wp.get_device(device).is_cuda else 3
     empty = Renderer(fv.Scene(camera=cam, medium=med, lights=[], meshes=meshes), device=device, threads=threads)
-    t_empty = time_frames(empty, reps, planes=128)[0]
+    t_empty = time_frames(empty, reps, planes=planes)[0]
     out = {}
     for label, width in (("10%", 0.23), ("100%", 0.95)):
         light = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
                              hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)
         R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device, threads=threads)
-        t, r, _, _ = time_frames(R, reps, planes=128)
+        t, r, _, _ = time_frames(R, reps, planes=planes)
         x0, y0, x1, y1 = r.lights[0].rect
-        out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (640 * 360), r.fragments_shaded)
+        out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (res[0] * res[1]), r.fragments_shaded)
         R.close()
     return out
 
@@ -284,11 +284,14 @@ def main():
             extra["checks"] = checks
             for k, v in checks.items():
                 print(f"{k}: {v}")
-        cov = coverage_case(dev_name, None)
-        extra["coverage"] = {k: dict(ms=v[0] * 1e3, scissor=v[1], fragments=v[2]) for k, v in cov.items()}
-        print(f"light covering ~10% of the screen (scissor {cov['10%'][1]:.0%}): {cov['10%'][0] * 1e3:.2f} ms; "
-              f"covering all of it (scissor {cov['100%'][1]:.0%}): {cov['100%'][0] * 1e3:.2f} ms: "
-              f"{cov['10%'][0] / cov['100%'][0]:.0%}")
+        extra["coverage"] = {}
+        for res, planes in sizes[::-1]:
+            cov = coverage_case(dev_name, None, res, planes)
+            extra["coverage"][f"{res[0]}x{res[1]}"] = {k: dict(ms=v[0] * 1e3, scissor=v[1], fragments=v[2])
+                                                      for k, v in cov.items()}
+            print(f"{res[0]}x{res[1]}, {planes} planes: light covering ~10% of the screen (scissor "
+                  f"{cov['10%'][1]:.0%}): {cov['10%'][0] * 1e3:.2f} ms; covering all of it (scissor "
+                  f"{cov['100%'][1]:.0%}): {cov['100%'][0] * 1e3:.2f} ms: {cov['10%'][0] / cov['100%'][0]:.0%}")
         if not args.quick:
             mem = {}
             for name in SCENES:

@@ -426,10 +426,25 @@ def _host(a):
     return a.numpy() if isinstance(a, wp.array) else a
 
 
+_SCALARS = (float, int, str, bool, type(None))
+
+
 def _key(obj):
     """A hashable snapshot of a scene object's fields (identity for large arrays), so that an object
-    changed in place is not mistaken for the one cached."""
-    return tuple((k, _freeze(v)) for k, v in vars(obj).items() if not k.startswith("_"))
+    changed in place is not mistaken for the one cached. Taken every frame for every light, so the
+    common field types are handled without recursion."""
+    out = [type(obj)]
+    for k, v in vars(obj).items():
+        if k[0] == "_":
+            continue
+        t = type(v)
+        if t in _SCALARS:
+            out.append(v)
+        elif t is tuple and all(type(x) in _SCALARS for x in v):
+            out.append(v)
+        else:
+            out.append(_freeze(v))
+    return tuple(out)
 
 
 def _freeze(v):
@@ -463,6 +478,8 @@ class Renderer:
         self._loaded: set = set()
         self._uploads: dict = {}  # textures already on the device
         self._setup_cache: dict = {}  # per-light host-side setup of a frame
+        self._view_cache = None
+        self._no_counts = wp.zeros((1, 1), dtype=int, device=self.device)
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
@@ -511,8 +528,11 @@ class Renderer:
             self._maps[key] = sm
         return sm
 
-    def _view(self) -> View:
+    def _view(self, cam_key=None) -> View:
         cam = self.scene.camera
+        cam_key = _key(cam) if cam_key is None else cam_key
+        if self._view_cache is not None and self._view_cache[0] == cam_key:
+            return self._view_cache[1]
         vw = View()
         vw.width, vw.height = cam.width, cam.height
         vw.ty = cam.tan_half_fov
@@ -523,6 +543,7 @@ class Renderer:
         vw.right = wp.vec3(*m[:3, 0])
         vw.up = wp.vec3(*m[:3, 1])
         vw.fwd = wp.vec3(*(-m[:3, 2]))
+        self._view_cache = (cam_key, vw)
         return vw
 
     def _launch_tiled(self, kernel, rect, make_inputs):
@@ -568,12 +589,12 @@ class Renderer:
         fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
         return fr
 
-    def primary(self):
+    def primary(self, view: View | None = None):
         """Primary rays: the depth buffer, normals and albedo as device arrays."""
         cam = self.scene.camera
         W, H = cam.width, cam.height
         dev = self.device
-        view = self._view()
+        view = self._view() if view is None else view
         depth = wp.empty((H, W), dtype=float, device=dev)
         normal = wp.empty((H, W), dtype=wp.vec3, device=dev)
         albedo = wp.empty((H, W), dtype=wp.vec3, device=dev)
@@ -606,12 +627,12 @@ class Renderer:
             out.append((fp, PL.place_planes(fp, planes, float(far[i]), kind, focus)))
         return out
 
-    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full):
+    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None):
         """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds),
         or None where the light is not seen. Kept while the light, camera, medium and settings stay
         the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
-        base = (_key(sc.camera), _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement,
+        base = (_key(sc.camera) if cam_key is None else cam_key, _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement,
                 stats, full)
         keys = [(_key(light),) + base for light in sc.lights]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
@@ -653,20 +674,22 @@ class Renderer:
         cam = sc.camera
         W, H = cam.width, cam.height
         dev = self.device
-        view = self._view()
-        depth, normal, albedo = self.primary()
-        fog = wp.zeros((H, W), dtype=wp.vec3, device=dev)
-        surf = wp.zeros((H, W), dtype=wp.vec3, device=dev)
-        fill = wp.zeros((H, W), dtype=float, device=dev)
-        shaded = wp.zeros((H, W), dtype=float, device=dev)
+        cam_key = _key(cam)
+        view = self._view(cam_key)
+        depth, normal, albedo = self.primary(view)
+        # one allocation (and one clear) for each pair of layers the lights accumulate into
+        layers = wp.zeros((2, H, W), dtype=wp.vec3, device=dev)
+        counters = wp.zeros((2, H, W), dtype=float, device=dev)
+        fog, surf, fill, shaded = layers[0], layers[1], counters[0], counters[1]
         light_stats = []
         pending = []
         for light, setup in zip(sc.lights, self._setups(depth, planes, precision, rounding, jitter, placement,
-                                                        stats, full)):
+                                                        stats, full, cam_key)):
             if setup is None:
                 continue
             fp, ps, F, lp, fr, kernel, bounds = setup
-            counts = wp.zeros((self.bands if stats else 1, 2 * planes + 2 if stats else 1), dtype=int, device=dev)
+            # the counters are written only by the stats variant
+            counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
             self._launch_tiled(kernel, fp.rect, lambda ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds: [
                 view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds])
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
