@@ -62,6 +62,8 @@ def shadow_lookup(light, sm, P, d):
             qx, qy = x / zz, y / zz
         X, Y = (f32(mx) * qx + f32(my)) * res - f32(0.5), (f32(mz) * qy + f32(mw)) * res - f32(0.5)
     dref = d * f32(1 - sm.slope) - f32(light.shadow.bias + sm.offset)
+    # points behind a spot project to +-inf; the taps clamp to the edge anyway
+    X, Y = np.clip(X, -res, 2 * res), np.clip(Y, -res, 2 * res)
     x0, y0 = np.floor(X), np.floor(Y)
     fx, fy = X - x0, Y - y0
     i0, j0 = x0.astype(np.int64), y0.astype(np.int64)
