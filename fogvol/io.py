@@ -73,8 +73,21 @@ def layers_of(result) -> dict[str, np.ndarray]:
     return ch
 
 
+def _exr_threads(OpenEXR):
+    # OpenEXR compresses single-threaded unless told otherwise; ZIP at 1080p with a dozen float
+    # channels is over a second on one core, longer than a GPU takes to render the frame
+    if OpenEXR.global_thread_count() == 0:
+        try:
+            n = len(os.sched_getaffinity(0))
+        except AttributeError:  # not Linux
+            n = os.cpu_count() or 1
+        OpenEXR.set_global_thread_count(n)
+
+
 def write_exr(path: str, channels: dict[str, np.ndarray], header: dict | None = None, half: bool = False):
     import OpenEXR
+
+    _exr_threads(OpenEXR)
 
     chans = {}
     for name, arr in channels.items():
