@@ -110,6 +110,9 @@ def footprint(light: Uberlight, cam: Camera) -> LightFootprint:
 class PlaneSet:
     """N slabs [bounds[k], bounds[k+1]] in view depth; plane k samples bounds[k] + j (bounds[k+1] - bounds[k]).
 
+    With an interleaved offset j != 1/2 the renderer shifts each slab with its sample by (j - 1/2)
+    of its spacing, so the sample stays at the slab's middle and the rule stays second order.
+
     ``uniform``: equal slabs (Dobashi). ``equiangular``: slabs equal in the angle subtended at the
     light's view depth ``focus`` over a lateral scale ``scale`` (z = focus + scale tan(theta)), so
     the planes crowd where a radial light's in-scatter peaks (Kulla & Fajardo's equiangular

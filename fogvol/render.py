@@ -101,6 +101,16 @@ def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
 
 
 @wp.func(inline=True)
+def slab_start(bounds: wp.array(dtype=float), k: int, j: float):
+    # where plane k's slab begins: its bound shifted with the sample by (j - 1/2) of its spacing,
+    # so that every sample stays at the middle of its slab. (Slabs [bounds[k], bounds[k+1]] with
+    # off-centre samples would make the rule first order in the plane spacing, an error
+    # ~ (1/2 - j) sigma_t ds that does not average out.) bounds carries one extrapolated entry
+    # past the last plane; j = 1/2 gives bounds[k] exactly.
+    return wp.max(bounds[k] + (j - 0.5) * (bounds[k + 1] - bounds[k]), 0.0)
+
+
+@wp.func(inline=True)
 def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
     a = c[0] * v[0] + c[1] * v[1] + c[2] * v[2]
     lo = s0
@@ -293,23 +303,22 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
             C = wp.vec3(0.0)
             for kk in range(k_hi - k_lo + 1):
                 k = k_hi - kk
-                b0 = bounds[k]
-                b1 = bounds[k + 1]
+                b0 = slab_start(bounds, k, j)
                 T = T_u
                 w = w_u
-                if wp.static(equi) or (kk == 0 and cut):
-                    ds = (b1 - b0) * lr
+                if wp.static(equi) or (kk == 0 and cut) or b0 == 0.0:
+                    ds = (slab_start(bounds, k + 1, j) - b0) * lr
                     if kk == 0 and cut:
                         ds = (s_surf - b0) * lr
                     T = wp.exp(-fr.sigma_t * ds)
                     w = slab_weight(fr.sigma_t * ds, ds, T)
-                s = b0 + j * (b1 - b0)
+                s = bounds[k] + j * (bounds[k + 1] - bounds[k])
                 P = fr.origin + s * dl
                 E = light(P, lp)
                 C = C * T
                 if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
                     C = C + in_scatter(E, P, dir_u, fr, parallel) * w
-            C = C * wp.exp(-fr.sigma_t * lr * bounds[k_lo])
+            C = C * wp.exp(-fr.sigma_t * lr * slab_start(bounds, k_lo, j))
             fog[py, px] = fog[py, px] + C
 
         # ---- the surface this pixel sees, if it lies in the light volume
@@ -652,7 +661,9 @@ class Renderer:
                 lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
                 fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
                 kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
-                bounds = wp.array(ps.bounds.astype(np.float32), dtype=float, device=self.device)
+                b = ps.bounds
+                b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
+                bounds = wp.array(b.astype(np.float32), dtype=float, device=self.device)
                 self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds)
         return [self._setup_cache[k] for k in keys]
 

@@ -63,3 +63,20 @@ def test_api_returns_arrays_and_stats():
     assert st.per_plane_shaded.sum() == st.fragments_shaded == r.shaded.sum()
     assert st.per_plane_rasterized.sum() == st.fragments_rasterized == r.fill.sum()
     assert r.fragments_shaded <= r.fragments_rasterized
+
+
+def test_interleaved_planes_keep_the_midpoint_order():
+    """Interleaved offsets move each slab with its sample: per pixel the rule stays second order,
+    within a small factor of the uniform planes' error (with samples off the slab centres the error
+    was first order, ~ (1/2 - j) sigma_t ds: 5x the uniform error at 256 planes here)."""
+    import dataclasses
+
+    sc = small(fv.load_scene(scene_path("stage_spot")))
+    sc = sc.replace(lights=[dataclasses.replace(l, shadow=dataclasses.replace(l.shadow, enabled=False))
+                            for l in sc.lights])
+    ref = render_reference(sc, samples=2048)
+    R = Renderer(sc)
+    uniform = [relative_rmse(R.render(planes=n).fog, ref.fog) for n in (64, 256)]
+    jittered = [relative_rmse(R.render(planes=n, jitter=True).fog, ref.fog) for n in (64, 256)]
+    assert jittered[1] < 1.5 * uniform[1], (jittered, uniform)
+    assert jittered[1] < jittered[0] / 16, jittered  # second order over a factor 4 in planes
