@@ -686,12 +686,12 @@ class Renderer:
         return out
 
     def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None):
-        """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds, chunks),
-        or None where the light is not seen. Kept while the light, camera, medium and settings stay
+        """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds,
+        chunks), or None where the light is not seen. Kept while the light, camera, medium and settings stay
         the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
-        base = (_key(sc.camera) if cam_key is None else cam_key, _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement,
-                stats, full)
+        cam_key = _key(sc.camera) if cam_key is None else cam_key
+        base = (cam_key, _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement, stats, full)
         keys = [(_key(light),) + base for light in sc.lights]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
             self._setup_cache.clear()
