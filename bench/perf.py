@@ -220,7 +220,12 @@ def main():
     ap.add_argument("--json", help="write the tables here")
     ap.add_argument("--numpy-at-1080p", action="store_true")
     ap.add_argument("--no-numpy", action="store_true")
+    ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated default scenes (all)")
     args = ap.parse_args()
+    scenes = [n for n in args.scenes.split(",") if n]
+    unknown = sorted(set(scenes) - set(SCENES))
+    if unknown:
+        ap.error(f"--scenes: unknown {', '.join(unknown)} (choose from {', '.join(SCENES)})")
     devices = [d.alias for d in wp.get_devices()] if args.device == "all" else [args.device]
     if args.quick:
         devices = ["cpu"]
@@ -229,7 +234,7 @@ def main():
     for dev_name in devices:
         device = wp.get_device(dev_name)
         rate, dev_label = fp32_rate(device)
-        for name in SCENES:
+        for name in scenes:
             for res, planes in sizes:
                 sc = scene_at(name, res)
                 R = Renderer(sc, device=dev_name, reuse_shadow_maps=False)  # every frame renders its maps
@@ -294,7 +299,7 @@ def main():
                   f"{cov['100%'][1]:.0%}): {cov['100%'][0] * 1e3:.2f} ms: {cov['10%'][0] / cov['100%'][0]:.0%}")
         if not args.quick:
             mem = {}
-            for name in SCENES:
+            for name in scenes:
                 m = memory_child(name, dev_name)
                 if m:
                     need = m["images"] + m["shadow_maps"] + m["meshes"]
