@@ -68,7 +68,7 @@ def test_api_returns_arrays_and_stats():
 def test_interleaved_planes_keep_the_midpoint_order():
     """Interleaved offsets move each slab with its sample: per pixel the rule stays second order,
     within a small factor of the uniform planes' error (with samples off the slab centres the error
-    was first order, ~ (1/2 - j) sigma_t ds: 5x the uniform error at 256 planes here)."""
+    was first order, ~ (1/2 - j) sigma_t ds: 11x the uniform error at 256 planes here)."""
     import dataclasses
 
     sc = small(fv.load_scene(scene_path("stage_spot")))
