@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from fogvol import planes as PL
+from fogvol.reference import cube_face, shadow_pcf
 from fogvol.textures import NOISE_PERIOD, bilinear_numpy, noise_texture
 
 f32 = np.float32
@@ -45,12 +46,7 @@ def shadow_lookup(light, sm, P, d):
     depth = sm.depth
     x, y, z = P[:, 0], P[:, 1], P[:, 2]
     if light.type == "omni":
-        ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
-        face = np.where((ax >= ay) & (ax >= az), np.where(x >= 0, 0, 1),
-                        np.where(ay >= az, np.where(y >= 0, 2, 3), np.where(z >= 0, 4, 5)))
-        sc = np.select([face == 0, face == 1, face == 2, face == 3, face == 4], [-z, z, x, x, x], -x)
-        tc = np.select([face == 2, face == 3], [z, -z], -y)
-        ma = np.maximum(np.select([face <= 1, face <= 3], [ax, ay], az), f32(1e-30))
+        face, sc, tc, ma = cube_face(x, y, z)
         X, Y = (sc / ma) * f32(res / 2) + f32(res / 2 - 0.5), (tc / ma) * f32(res / 2) + f32(res / 2 - 0.5)
     else:
         face = np.zeros(len(P), int)
@@ -64,16 +60,7 @@ def shadow_lookup(light, sm, P, d):
     dref = d * f32(1 - sm.slope) - f32(light.shadow.bias + sm.offset)
     # points behind a spot project to +-inf; the taps clamp to the edge anyway
     X, Y = np.clip(X, -res, 2 * res), np.clip(Y, -res, 2 * res)
-    x0, y0 = np.floor(X), np.floor(Y)
-    fx, fy = X - x0, Y - y0
-    i0, j0 = x0.astype(np.int64), y0.astype(np.int64)
-
-    def tap(i, j):
-        return (depth[face, np.clip(j, 0, res - 1), np.clip(i, 0, res - 1)] >= dref).astype(f32)
-
-    top = tap(i0, j0) + fx * (tap(i0 + 1, j0) - tap(i0, j0))
-    bot = tap(i0, j0 + 1) + fx * (tap(i0 + 1, j0 + 1) - tap(i0, j0 + 1))
-    return top + fy * (bot - top)
+    return shadow_pcf(depth, face, X, Y, dref)
 
 
 def light_np(light, P, sm=None, cookie=None):

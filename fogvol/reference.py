@@ -310,12 +310,7 @@ class ShadowMapF64:
         res = self.depth.shape[1]
         x, y, z = P[:, 0], P[:, 1], P[:, 2]
         if light.type == "omni":
-            ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
-            face = np.where((ax >= ay) & (ax >= az), np.where(x >= 0, 0, 1),
-                            np.where(ay >= az, np.where(y >= 0, 2, 3), np.where(z >= 0, 4, 5)))
-            sc = np.select([face == 0, face == 1, face == 2, face == 3, face == 4], [-z, z, x, x, x], -x)
-            tc = np.select([face == 2, face == 3], [z, -z], -y)
-            ma = np.maximum(np.select([face <= 1, face <= 3], [ax, ay], az), 1e-30)
+            face, sc, tc, ma = cube_face(x, y, z)
             u, v = 0.5 + 0.5 * sc / ma, 0.5 + 0.5 * tc / ma
         else:
             face = np.zeros(len(P), int)
@@ -331,18 +326,38 @@ class ShadowMapF64:
         dref = d * (1.0 - slope) - offset
         X = np.clip(u, -2, 3) * res - 0.5
         Y = np.clip(v, -2, 3) * res - 0.5
-        x0, y0 = np.floor(X), np.floor(Y)
-        fx, fy = X - x0, Y - y0
-        if light.shadow.filter == "nearest":
-            fx, fy = (fx >= 0.5) * 1.0, (fy >= 0.5) * 1.0
-        i0, j0 = x0.astype(int), y0.astype(int)
+        return shadow_pcf(self.depth, face, X, Y, dref, nearest=light.shadow.filter == "nearest")
 
-        def tap(i, j):
-            return (self.depth[face, np.clip(j, 0, res - 1), np.clip(i, 0, res - 1)] >= dref) * 1.0
 
-        top = tap(i0, j0) + fx * (tap(i0 + 1, j0) - tap(i0, j0))
-        bot = tap(i0, j0 + 1) + fx * (tap(i0 + 1, j0 + 1) - tap(i0, j0 + 1))
-        return top + fy * (bot - top)
+def cube_face(x, y, z):
+    """The cube-map face (0-5: +x -x +y -y +z -z) of directions (x, y, z), its (s, t) coordinates
+    and the major axis' magnitude (floored away from 0), in the dtype of the inputs."""
+    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
+    face = np.where((ax >= ay) & (ax >= az), np.where(x >= 0, 0, 1),
+                    np.where(ay >= az, np.where(y >= 0, 2, 3), np.where(z >= 0, 4, 5)))
+    sc = np.select([face == 0, face == 1, face == 2, face == 3, face == 4], [-z, z, x, x, x], -x)
+    tc = np.select([face == 2, face == 3], [z, -z], -y)
+    ma = np.maximum(np.select([face <= 1, face <= 3], [ax, ay], az), x.dtype.type(1e-30))
+    return face, sc, tc, ma
+
+
+def shadow_pcf(depth, face, X, Y, dref, nearest=False):
+    """2x2 percentage-closer filter of (faces, res, res) depth maps at texel-space (X, Y) (texel
+    centres on integers, taps clamped to the face), in the dtype of X; ``nearest`` snaps the
+    weights to the nearest texel."""
+    res = depth.shape[1]
+    x0, y0 = np.floor(X), np.floor(Y)
+    fx, fy = X - x0, Y - y0
+    if nearest:
+        fx, fy = (fx >= 0.5).astype(X.dtype), (fy >= 0.5).astype(X.dtype)
+    i0, j0 = x0.astype(np.int64), y0.astype(np.int64)
+
+    def tap(i, j):
+        return (depth[face, np.clip(j, 0, res - 1), np.clip(i, 0, res - 1)] >= dref).astype(X.dtype)
+
+    top = tap(i0, j0) + fx * (tap(i0 + 1, j0) - tap(i0, j0))
+    bot = tap(i0, j0 + 1) + fx * (tap(i0 + 1, j0 + 1) - tap(i0, j0 + 1))
+    return top + fy * (bot - top)
 
 
 def _cube_dir(f, sc, tc):
