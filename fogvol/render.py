@@ -201,13 +201,14 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
     mul, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
     parallel_static = F.parallel
     full = F.full
+    tiny = LIMITS[F.precision]["tiny"]  # as the light function's: its r2 and rsq are shared
 
     @wp.func(inline=True)
     def distance_and_cos(P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
         # distance from the light along its ray, and cos of the scattering angle
         if parallel != 0:
             return wp.vec2(mul(mx(P[2], 0.0), fr.par_len), -wp.dot(fr.par_dir, dir_u))
-        r2 = mx(dp3(P, P), fr.tiny)
+        r2 = mx(dp3(P, P), wp.static(tiny))
         rs = rsq(r2)
         return wp.vec2(mul(r2, rs), mul(-dp3(P, dir_u), rs))
 

@@ -476,6 +476,10 @@ def light_function(F: Features):
     full = F.full
     nblk = len(F.blockers)
     blk_rounded = {"rounded": 1, "square": 0, "mixed": -1}[F.blocker_shape]
+    # a compile-time constant, so that the render kernel's own r2 = max(P.P, tiny) and its rsq are
+    # recognised as this one and computed once
+    tiny = LIMITS[F.precision]["tiny"]
+    exact_addressing = F.precision == "fp32" and not full
 
     @wp.func(inline=True)
     def smooth(t: float):
@@ -528,10 +532,35 @@ def light_function(F: Features):
         return cmp(sub(st, dref), 1.0, 0.0)
 
     @wp.func(inline=True)
+    def shadow_texel(lp: LightParams, face: int, i: int, j: int, dref: float):
+        # shadow_tap's texel by its integer index: clamp addressing, an omni face's rows
+        n = lp.sm_res
+        row = wp.clamp(j, 0, n - 1)
+        if face >= 0:
+            row = row + face * n
+        return cmp(sub(lp.shadow[row, wp.clamp(i, 0, n - 1)], dref), 1.0, 0.0)
+
+    @wp.func(inline=True)
     def shadow_pcf(lp: LightParams, face: int, X: float, Y: float, dref: float, omni: int, nearest: int):
         # 2x2 percentage-closer filter at texel-space (X, Y) (texel centres on integers)
         fx = frc(X)
         fy = frc(Y)
+        if wp.static(exact_addressing):
+            # unrounded, the texture coordinates the shader forms, (floor(X) + 1/2) / res, address
+            # texel floor(X) exactly (a margin of half a texel against an error of ~res ulps), so
+            # the texel indices are taken directly; clamping X first keeps the int conversion
+            # defined and gives the taps that clamp addressing gives
+            lim = float(3 * lp.sm_res)
+            ix = int(wp.floor(wp.clamp(X, -lim, lim)))
+            iy = int(wp.floor(wp.clamp(Y, -lim, lim)))
+            if nearest != 0:
+                fx = cmp(sub(fx, 0.5), 1.0, 0.0)
+                fy = cmp(sub(fy, 0.5), 1.0, 0.0)
+            e00 = shadow_texel(lp, face, ix, iy, dref)
+            e10 = shadow_texel(lp, face, ix + 1, iy, dref)
+            e01 = shadow_texel(lp, face, ix, iy + 1, dref)
+            e11 = shadow_texel(lp, face, ix + 1, iy + 1, dref)
+            return lrp(fy, lrp(fx, e11, e01), lrp(fx, e10, e00))
         u0 = mad(sub(X, fx), lp.sm_k[0], lp.sm_k[1])
         v0 = mad(sub(Y, fy), lp.sm_k[0], lp.sm_k[1])
         u1 = add(u0, lp.sm_k[0])
@@ -640,7 +669,7 @@ def light_function(F: Features):
         need_r2 = wp.static(full or F.omni or F.falloff or F.beam)
         r2 = float(1.0)
         if wp.static(need_r2):
-            r2 = mx(dp3(P, P), lp.tiny)
+            r2 = mx(dp3(P, P), wp.static(tiny))
         z = mx(P[2], lp.tiny)
 
         # 1. depth window (both smoothsteps at once in the listing)

@@ -80,3 +80,20 @@ def test_interleaved_planes_keep_the_midpoint_order():
     jittered = [relative_rmse(R.render(planes=n, jitter=True).fog, ref.fog) for n in (64, 256)]
     assert jittered[1] < 1.5 * uniform[1], (jittered, uniform)
     assert jittered[1] < jittered[0] / 16, jittered  # second order over a factor 4 in planes
+
+
+@pytest.mark.parametrize("name,resolution", [("dusty_room", 300), ("stage_spot", 512), ("lantern_omni", 77)])
+def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
+    """The fp32 kernels index shadow texels as integers; the all-features kernel forms the texture
+    coordinates (floor(X) + 1/2) / res and addresses them as the texture unit does. Every tap must
+    be the same texel, so the images are equal bit for bit (a parallel and a radial spot's map, an
+    omni light's six faces; power-of-two and other resolutions)."""
+    import dataclasses
+
+    sc = small(fv.load_scene(scene_path(name)), 96, 54)
+    sc = sc.replace(lights=[dataclasses.replace(l, shadow=dataclasses.replace(l.shadow, resolution=resolution))
+                            for l in sc.lights])
+    R = Renderer(sc)
+    a = R.render(planes=48).beauty
+    b = R.render(planes=48, full=True).beauty
+    assert np.array_equal(a, b)
