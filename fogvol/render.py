@@ -301,18 +301,45 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
             ds_u = fr.spacing * lr
             T_u = wp.exp(-fr.sigma_t * ds_u)
             w_u = slab_weight(fr.sigma_t * ds_u, ds_u, T_u)
+            # Uniform slabs but two: the first visited may end at the surface, and the eye may clip
+            # the start of plane 0's (no other: its start is >= half a spacing). Theirs are found
+            # here: written in the loop, the compiler evaluates the exponential for every fragment.
+            T_first = T_u
+            w_first = w_u
+            T_last = T_u
+            w_last = w_u
+            if wp.static(not equi):
+                b_first = slab_start(bounds, k_hi, j)
+                if cut or b_first == 0.0:
+                    ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
+                    if cut:
+                        ds = (s_surf - b_first) * lr
+                    T_first = wp.exp(-fr.sigma_t * ds)
+                    w_first = slab_weight(fr.sigma_t * ds, ds, T_first)
+                b_last = slab_start(bounds, k_lo, j)
+                if b_last == 0.0:
+                    ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
+                    T_last = wp.exp(-fr.sigma_t * ds)
+                    w_last = slab_weight(fr.sigma_t * ds, ds, T_last)
             C = wp.vec3(0.0)
             for kk in range(k_hi - k_lo + 1):
                 k = k_hi - kk
-                b0 = slab_start(bounds, k, j)
                 T = T_u
                 w = w_u
-                if wp.static(equi) or (kk == 0 and cut) or b0 == 0.0:
+                if wp.static(equi):
+                    b0 = slab_start(bounds, k, j)
                     ds = (slab_start(bounds, k + 1, j) - b0) * lr
                     if kk == 0 and cut:
                         ds = (s_surf - b0) * lr
                     T = wp.exp(-fr.sigma_t * ds)
                     w = slab_weight(fr.sigma_t * ds, ds, T)
+                else:
+                    if kk == 0:
+                        T = T_first
+                        w = w_first
+                    elif k == k_lo:
+                        T = T_last
+                        w = w_last
                 s = bounds[k] + j * (bounds[k + 1] - bounds[k])
                 P = fr.origin + s * dl
                 E = light(P, lp)
