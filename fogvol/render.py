@@ -517,6 +517,13 @@ class Renderer:
         self._setup_cache: dict = {}  # per-light host-side setup of a frame
         self._view_cache = None
         self._no_counts = wp.zeros((1, 1), dtype=int, device=self.device)
+        # On a GPU the frame buffers are kept and every launch is recorded once (wp.Launch) and
+        # replayed while its inputs are the same objects: a light's host cost per frame is then a
+        # key and a replay, not the packing of fifteen arguments (at 640x360 the host time of a
+        # launch is as long as the light's kernel).
+        self._buffers = None
+        self._launches: dict = {}
+        self.replay = self.device.is_cuda  # (tests set it on a one-thread CPU Renderer)
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
@@ -536,6 +543,7 @@ class Renderer:
         self._geometry = self._geometry_key(scene)
         self._maps.clear()
         self._setup_cache = {}
+        self._launches = {}
 
     def set_scene(self, scene: Scene):
         """Render another state of the scene (a frame of its animation): the meshes are rebuilt only
@@ -605,6 +613,34 @@ class Renderer:
             self._loaded.add(kernel)
             first = 1
         list(self._pool.map(run, range(first, bands)))
+
+    def _frame_buffers(self, W: int, H: int) -> dict:
+        """The GPU's frame buffers, kept between frames (and the launches that write them)."""
+        b = self._buffers
+        if b is None or b["size"] != (W, H):
+            dev = self.device
+            layers = wp.zeros((2, H, W), dtype=wp.vec3, device=dev)
+            counters = wp.zeros((2, H, W), dtype=float, device=dev)
+            b = dict(size=(W, H), layers=layers, counters=counters, fog=layers[0], surf=layers[1],
+                     fill=counters[0], shaded=counters[1], depth=wp.empty((H, W), dtype=float, device=dev),
+                     normal=wp.empty((H, W), dtype=wp.vec3, device=dev),
+                     albedo=wp.empty((H, W), dtype=wp.vec3, device=dev),
+                     beauty=wp.empty((H, W), dtype=wp.vec3, device=dev))
+            self._buffers = b
+            self._launches = {}
+        return b
+
+    def _replay(self, name, owners: tuple, kernel, dim, inputs):
+        """Launch ``kernel``, replaying the launch recorded for ``name`` while ``owners`` (the
+        objects its arguments come from) are the same objects; else record it anew."""
+        hit = self._launches.get(name)
+        if hit is None or len(hit[0]) != len(owners) or any(a is not b for a, b in zip(hit[0], owners)):
+            if len(self._launches) > 256:
+                self._launches = {}
+            cmd = wp.launch(kernel, dim=dim, inputs=inputs(), device=self.device, record_cmd=True)
+            hit = (owners, cmd)
+            self._launches[name] = hit
+        hit[1].launch()
 
     def _frame(self, light: Uberlight, fp, ps, medium, precision, rounding, sm, jitter) -> LightFrame:
         cam = self.scene.camera
@@ -701,7 +737,8 @@ class Renderer:
                full: bool = False, to_host: bool = True) -> RenderResult:
         """Render one frame. ``stats`` adds per-plane fragment counters (a kernel variant);
         ``full`` forces every light through the kernel with all features compiled in;
-        ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished."""
+        ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished; on a
+        GPU they are the Renderer's own buffers, overwritten by its next frame."""
         t0 = time.perf_counter()
         sc = self.scene
         rs = sc.render
@@ -715,22 +752,40 @@ class Renderer:
         dev = self.device
         cam_key = _key(cam)
         view = self._view(cam_key)
-        depth, normal, albedo = self.primary(view)
-        # one allocation (and one clear) for each pair of layers the lights accumulate into
-        layers = wp.zeros((2, H, W), dtype=wp.vec3, device=dev)
-        counters = wp.zeros((2, H, W), dtype=float, device=dev)
-        fog, surf, fill, shaded = layers[0], layers[1], counters[0], counters[1]
+        replay = self.replay and self._pool is None and not stats
+        mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
+        if replay:
+            b = self._frame_buffers(W, H)
+            depth, normal, albedo = b["depth"], b["normal"], b["albedo"]
+            self._replay("primary", (view, self.mesh), primary_rays, (H, W), lambda: [
+                view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
+            layers, counters, beauty = b["layers"], b["counters"], b["beauty"]
+            layers.zero_()
+            counters.zero_()
+            fog, surf, fill, shaded = b["fog"], b["surf"], b["fill"], b["shaded"]
+        else:
+            depth, normal, albedo = self.primary(view)
+            # one allocation (and one clear) for each pair of layers the lights accumulate into
+            layers = wp.zeros((2, H, W), dtype=wp.vec3, device=dev)
+            counters = wp.zeros((2, H, W), dtype=float, device=dev)
+            fog, surf, fill, shaded = layers[0], layers[1], counters[0], counters[1]
+            beauty = wp.empty((H, W), dtype=wp.vec3, device=dev)
         light_stats = []
         pending = []
-        for light, setup in zip(sc.lights, self._setups(depth, planes, precision, rounding, jitter, placement,
-                                                        stats, full, cam_key)):
+        for i, (light, setup) in enumerate(zip(sc.lights, self._setups(depth, planes, precision, rounding, jitter,
+                                                                       placement, stats, full, cam_key))):
             if setup is None:
                 continue
             fp, ps, F, lp, fr, kernel, bounds = setup
             # the counters are written only by the stats variant
             counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
-            self._launch_tiled(kernel, fp.rect, lambda ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds: [
-                view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds])
+            if replay:
+                x0, y0, x1, y1 = fp.rect
+                self._replay(("light", i), (view, setup, b), kernel, (y1 - y0, x1 - x0), lambda: [
+                    view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, self._no_counts, bounds])
+            else:
+                self._launch_tiled(kernel, fp.rect, lambda ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds: [
+                    view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds])
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect)
             light_stats.append(st)
@@ -742,12 +797,18 @@ class Renderer:
                 st.per_plane_shaded = np.cumsum(c[planes + 1:])[:planes]
                 st.fragments_rasterized = int(st.per_plane_rasterized.sum())
                 st.fragments_shaded = int(st.per_plane_shaded.sum())
-        beauty = wp.empty((H, W), dtype=wp.vec3, device=dev)
         bg = wp.vec3(*rs.background)
-        self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
-            view, ox, oy, bg, float(sc.medium.sigma_t), fog, surf, depth, beauty])
+        sigma_t = float(sc.medium.sigma_t)
+        if replay:
+            self._replay(("composite", tuple(rs.background), sigma_t), (view, b), composite, (H, W), lambda: [
+                view, 0, 0, bg, sigma_t, fog, surf, depth, beauty])
+        else:
+            self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
+                view, ox, oy, bg, sigma_t, fog, surf, depth, beauty])
         if to_host:
-            arrays = [a.numpy() for a in (beauty, fog, surf, depth, fill, shaded)]
+            # a CPU array's numpy() is a view: the kept buffers are copied out
+            arrays = [a.numpy().copy() if replay and dev.is_cpu else a.numpy()
+                      for a in (beauty, fog, surf, depth, fill, shaded)]
         else:
             wp.synchronize_device(dev)
             arrays = [beauty, fog, surf, depth, fill, shaded]

@@ -97,3 +97,26 @@ def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
     a = R.render(planes=48).beauty
     b = R.render(planes=48, full=True).beauty
     assert np.array_equal(a, b)
+
+
+def test_replayed_launches_render_the_same_frames():
+    """On a GPU the Renderer keeps its frame buffers and replays recorded launches (here forced on
+    a one-thread CPU Renderer). Frames must equal a Renderer that launches afresh, a changed light
+    must be re-recorded rather than replayed stale, a resized camera must get new buffers, and the
+    host copy of a frame must not change when the next one is rendered."""
+    for name in ("dusty_room", "lantern_omni"):
+        sc = small(fv.load_scene(scene_path(name)), 48, 27)
+        A = Renderer(sc, threads=1)
+        A.replay = True
+        B = Renderer(sc, threads=1)
+        first = A.render(planes=24)
+        kept = first.beauty.copy()
+        assert np.array_equal(first.beauty, B.render(planes=24).beauty)
+        light = sc.lights[0]
+        changed = sc.replace(lights=[light.replace(intensity=2 * light.intensity)] + sc.lights[1:])
+        for scene in (changed, small(changed, 40, 30)):
+            A.set_scene(scene)
+            B.set_scene(scene)
+            got, want = A.render(planes=24), B.render(planes=24)
+            assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog)
+        assert np.array_equal(first.beauty, kept)
