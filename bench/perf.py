@@ -143,9 +143,21 @@ def coverage_case(device, threads, res=(640, 360), planes=128):
         R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device, threads=threads)
         t, r, _, _ = time_frames(R, reps, planes=planes)
         x0, y0, x1, y1 = r.lights[0].rect
-        out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (res[0] * res[1]), r.fragments_shaded)
+        out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (res[0] * res[1]), r.fragments_shaded,
+                      light_kernel_ms(R, planes) if wp.get_device(device).is_cuda else None)
         R.close()
     return out
+
+
+def light_kernel_ms(R, planes, repeats=5):
+    """GPU time of the light's plane kernel alone (CUDA events), median of a few frames: the
+    device's share of the light's cost, apart from the host's launch overhead."""
+    times = []
+    for _ in range(repeats):
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+        R.render(planes=planes, to_host=False)
+        times.append(sum(t.elapsed for t in wp.timing_end() if "shade_light" in t.name))
+    return statistics.median(times)
 
 
 def memory_child(name, device):
@@ -292,11 +304,14 @@ def main():
         extra["coverage"] = {}
         for res, planes in sizes[::-1]:
             cov = coverage_case(dev_name, None, res, planes)
-            extra["coverage"][f"{res[0]}x{res[1]}"] = {k: dict(ms=v[0] * 1e3, scissor=v[1], fragments=v[2])
-                                                      for k, v in cov.items()}
+            extra["coverage"][f"{res[0]}x{res[1]}"] = {k: dict(ms=v[0] * 1e3, scissor=v[1], fragments=v[2],
+                                                             kernel_ms=v[3]) for k, v in cov.items()}
             print(f"{res[0]}x{res[1]}, {planes} planes: light covering ~10% of the screen (scissor "
-                  f"{cov['10%'][1]:.0%}): {cov['10%'][0] * 1e3:.2f} ms; covering all of it (scissor "
-                  f"{cov['100%'][1]:.0%}): {cov['100%'][0] * 1e3:.2f} ms: {cov['10%'][0] / cov['100%'][0]:.0%}")
+                  f"{cov['10%'][1]:.0%}): {cov['10%'][0] * 1e3:.3f} ms; covering all of it (scissor "
+                  f"{cov['100%'][1]:.0%}): {cov['100%'][0] * 1e3:.3f} ms: {cov['10%'][0] / cov['100%'][0]:.0%}")
+            if cov["10%"][3] is not None:
+                print(f"  the light's kernel alone (GPU time): {cov['10%'][3]:.3f} ms vs {cov['100%'][3]:.3f} ms: "
+                      f"{cov['10%'][3] / cov['100%'][3]:.0%}")
         if not args.quick:
             mem = {}
             for name in scenes:
