@@ -137,6 +137,16 @@ def interleaved(px: int, py: int):
 
 
 @wp.kernel(enable_backward=False, module="unique")
+def add_partials(partial: wp.array3d(dtype=wp.vec3), chunks: int, x0: int, y0: int, fog: wp.array2d(dtype=wp.vec3)):
+    # the chunks of a chunked light, summed in a fixed order (the image does not depend on timing)
+    ty, tx = wp.tid()
+    C = wp.vec3(0.0)
+    for c in range(chunks):
+        C = C + partial[c, ty, tx]
+    fog[ty + y0, tx + x0] = fog[ty + y0, tx + x0] + C
+
+
+@wp.kernel(enable_backward=False, module="unique")
 def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, face_albedo: wp.array(dtype=wp.vec3),
                  depth: wp.array2d(dtype=float), normal: wp.array2d(dtype=wp.vec3),
                  albedo: wp.array2d(dtype=wp.vec3)):
@@ -192,8 +202,11 @@ def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int, out: w
 _RENDER_KERNELS: dict = {}
 
 
-def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
-    key = (F.key(), hg, stats, equi)
+def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunked: bool = False):
+    """``chunked``: the launch has a leading dimension that splits every pixel's planes into
+    chunks, each composited alone into ``partial`` (see add_partials), for light footprints too
+    small to fill a GPU with one thread per pixel."""
+    key = (F.key(), hg, stats, equi, chunked)
     if key in _RENDER_KERNELS:
         return _RENDER_KERNELS[key]
     light = light_function(F)
@@ -228,8 +241,15 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                     normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
-                    counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float)):
-        ty_, tx_ = wp.tid()
+                    counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
+                    partial: wp.array3d(dtype=wp.vec3), chunks: int):
+        c = int(0)
+        ty_ = int(0)
+        tx_ = int(0)
+        if wp.static(chunked):
+            c, ty_, tx_ = wp.tid()
+        else:
+            ty_, tx_ = wp.tid()
         px = tx_ + x0
         py = ty_ + y0
         parallel = int(wp.static(1 if parallel_static else 0))
@@ -287,16 +307,25 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
         if fr.fog == 0:  # a surfaces-only light: no planes
             k_ras = k_lo - 1
             k_hi = k_lo - 1
-        if k_ras >= k_lo:
+        if k_ras >= k_lo and c == 0:
             fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
             if wp.static(stats):
                 wp.atomic_add(counts, slot, k_lo, 1)
                 wp.atomic_add(counts, slot, k_ras + 1, -1)
-        if k_hi >= k_lo:
+        if k_hi >= k_lo and c == 0:
             shaded[py, px] = shaded[py, px] + float(k_hi - k_lo + 1)
             if wp.static(stats):
                 wp.atomic_add(counts, slot, nk + 1 + k_lo, 1)
                 wp.atomic_add(counts, slot, nk + 1 + k_hi + 1, -1)
+        # this thread's planes: all of them, or one chunk of them. In a homogeneous medium the
+        # transmittance to a chunk's front is known in closed form, so chunks are independent.
+        c_lo = k_lo
+        c_hi = k_hi
+        if wp.static(chunked):
+            per = (k_hi - k_lo + chunks) // chunks
+            c_lo = k_lo + c * per
+            c_hi = wp.min(c_lo + per - 1, k_hi)
+        if c_hi >= c_lo:
             # uniform slabs share one transmittance and weight; the last may end at the surface
             ds_u = fr.spacing * lr
             T_u = wp.exp(-fr.sigma_t * ds_u)
@@ -322,19 +351,19 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                     T_last = wp.exp(-fr.sigma_t * ds)
                     w_last = slab_weight(fr.sigma_t * ds, ds, T_last)
             C = wp.vec3(0.0)
-            for kk in range(k_hi - k_lo + 1):
-                k = k_hi - kk
+            for kk in range(c_hi - c_lo + 1):
+                k = c_hi - kk
                 T = T_u
                 w = w_u
                 if wp.static(equi):
                     b0 = slab_start(bounds, k, j)
                     ds = (slab_start(bounds, k + 1, j) - b0) * lr
-                    if kk == 0 and cut:
+                    if k == k_hi and cut:
                         ds = (s_surf - b0) * lr
                     T = wp.exp(-fr.sigma_t * ds)
                     w = slab_weight(fr.sigma_t * ds, ds, T)
                 else:
-                    if kk == 0:
+                    if k == k_hi:
                         T = T_first
                         w = w_first
                     elif k == k_lo:
@@ -346,11 +375,14 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False):
                 C = C * T
                 if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
                     C = C + in_scatter(E, P, dir_u, fr, parallel) * w
-            C = C * wp.exp(-fr.sigma_t * lr * slab_start(bounds, k_lo, j))
-            fog[py, px] = fog[py, px] + C
+            C = C * wp.exp(-fr.sigma_t * lr * slab_start(bounds, c_lo, j))
+            if wp.static(chunked):
+                partial[c, ty_, tx_] = C
+            else:
+                fog[py, px] = fog[py, px] + C
 
         # ---- the surface this pixel sees, if it lies in the light volume
-        if s_surf < view.far and s_surf >= s0 and s_surf <= s1:
+        if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and c == 0:
             P = fr.origin + s_surf * dl
             n = fr.to_light * normal[py, px]
             dist = wp.length(P)
@@ -392,7 +424,7 @@ def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", ro
     F = features_of(light, precision, rounding, shadow=shadow_map is not None)
     hg = medium.g != 0.0
     render_kernel(F, hg, False)
-    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, "fragments")]
+    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, False, "fragments")]
     lp = to_params(light, light_constants(light, F, shadow_map), device)
     fr = LightFrame()
     set_medium(fr, medium_constants(medium, light, precision, rounding))
@@ -502,9 +534,12 @@ class Renderer:
     """Owns the device arrays of one scene and renders frames of it."""
 
     def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None,
-                 reuse_shadow_maps: bool = True):
+                 reuse_shadow_maps: bool = True, plane_chunks: int | None = None):
         """``reuse_shadow_maps=False`` renders every frame from scratch (shadow maps included), as
-        for a light that moves every frame."""
+        for a light that moves every frame. ``plane_chunks`` splits every pixel's planes over that
+        many threads (None: on a GPU, as many as a light's footprint needs to fill the device;
+        one on the CPU, whose cores are filled by pixels)."""
+        self.plane_chunks = plane_chunks
         self.scene = scene
         self.reuse_shadow_maps = reuse_shadow_maps
         self._maps: dict = {}
@@ -517,6 +552,7 @@ class Renderer:
         self._setup_cache: dict = {}  # per-light host-side setup of a frame
         self._view_cache = None
         self._no_counts = wp.zeros((1, 1), dtype=int, device=self.device)
+        self._no_partial = wp.zeros((1, 1, 1), dtype=wp.vec3, device=self.device)
         # On a GPU the frame buffers are kept and every launch is recorded once (wp.Launch) and
         # replayed while its inputs are the same objects: a light's host cost per frame is then a
         # key and a replay, not the packing of fifteen arguments (at 640x360 the host time of a
@@ -590,6 +626,18 @@ class Renderer:
         vw.fwd = wp.vec3(*(-m[:3, 2]))
         self._view_cache = (cam_key, vw)
         return vw
+
+    def _chunks_for(self, rect, planes: int) -> int:
+        if self.plane_chunks is not None:
+            return max(1, min(int(self.plane_chunks), planes))
+        if not self.device.is_cuda:
+            return 1
+        x0, y0, x1, y1 = rect
+        pixels = max((x1 - x0) * (y1 - y0), 1)
+        # a few resident threads per core of every SM hide the latency of the plane loop; chunks
+        # of fewer than 16 planes would spend more on set-up than on planes
+        want = self.device.sm_count * 4096 // pixels
+        return int(max(1, min(want, 16, planes // 16)))
 
     def _launch_tiled(self, kernel, rect, make_inputs):
         x0, y0, x1, y1 = rect
@@ -701,7 +749,8 @@ class Renderer:
         return out
 
     def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None):
-        """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds),
+        """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds,
+        chunks, their partial sums' buffer),
         or None where the light is not seen. Kept while the light, camera, medium and settings stay
         the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
@@ -724,11 +773,16 @@ class Renderer:
                 sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
                 lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
                 fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
-                kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular")
+                chunks = self._chunks_for(fp.rect, planes)
+                kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular",
+                                       chunked=chunks > 1)
                 b = ps.bounds
                 b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
                 bounds = wp.array(b.astype(np.float32), dtype=float, device=self.device)
-                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds)
+                x0, y0, x1, y1 = fp.rect
+                partial = (wp.empty((chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=self.device) if chunks > 1
+                           else self._no_partial)
+                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds, chunks, partial)
         return [self._setup_cache[k] for k in keys]
 
     # -- one frame -----------------------------------------------------------------------------
@@ -776,16 +830,30 @@ class Renderer:
                                                                        placement, stats, full, cam_key))):
             if setup is None:
                 continue
-            fp, ps, F, lp, fr, kernel, bounds = setup
+            fp, ps, F, lp, fr, kernel, bounds, chunks, partial = setup
             # the counters are written only by the stats variant
             counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
-            if replay:
-                x0, y0, x1, y1 = fp.rect
+            x0, y0, x1, y1 = fp.rect
+            if chunks > 1:
+                partial.zero_()  # threads of empty chunks write nothing
+                args = lambda: [view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded,  # noqa: E731
+                                counts, bounds, partial, chunks]
+                sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
+                dim = (chunks, y1 - y0, x1 - x0)
+                if replay:
+                    self._replay(("light", i), (view, setup, b), kernel, dim, args)
+                    self._replay(("sums", i), (setup, b), add_partials, dim[1:], sums)
+                else:
+                    wp.launch(kernel, dim=dim, inputs=args(), device=dev)
+                    wp.launch(add_partials, dim=dim[1:], inputs=sums(), device=dev)
+            elif replay:
                 self._replay(("light", i), (view, setup, b), kernel, (y1 - y0, x1 - x0), lambda: [
-                    view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, self._no_counts, bounds])
+                    view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, self._no_counts, bounds,
+                    self._no_partial, 1])
             else:
                 self._launch_tiled(kernel, fp.rect, lambda ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds: [
-                    view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds])
+                    view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
+                    self._no_partial, 1])
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect)
             light_stats.append(st)

@@ -1,0 +1,50 @@
+"""Planes split over several threads per pixel (the GPU path for small light footprints) give the
+image of one thread per pixel: chunks are composited alone and joined with the closed-form
+transmittance to their front, so only the order of the additions differs."""
+
+import numpy as np
+import pytest
+
+import fogvol as fv
+from fogvol.render import Renderer
+from conftest import DEFAULT_SCENES, scene_path, small
+
+
+@pytest.mark.parametrize("name", DEFAULT_SCENES)
+@pytest.mark.parametrize("jitter", [False, True])
+def test_chunked_planes_match_one_thread_per_pixel(name, jitter):
+    sc = small(fv.load_scene(scene_path(name)), 96, 54)
+    one = Renderer(sc, threads=1).render(planes=48, jitter=jitter, stats=True)
+    for chunks in (3, 7):
+        got = Renderer(sc, threads=1, plane_chunks=chunks).render(planes=48, jitter=jitter, stats=True)
+        assert np.abs(got.fog - one.fog).max() <= 2e-6 * one.fog.max()
+        assert np.array_equal(got.surface, one.surface)
+        assert np.array_equal(got.fill, one.fill) and np.array_equal(got.shaded, one.shaded)
+        for a, b in zip(got.lights, one.lights):
+            assert np.array_equal(a.per_plane_shaded, b.per_plane_shaded)
+            assert np.array_equal(a.per_plane_rasterized, b.per_plane_rasterized)
+        assert got.fragments_shaded == one.fragments_shaded
+
+
+def test_chunks_follow_the_footprint_on_a_gpu_only():
+    sc = small(fv.load_scene(scene_path("stage_spot")))
+    R = Renderer(sc)
+    assert R._chunks_for((0, 0, 10, 10), 128) == 1  # the CPU's cores are filled by pixels
+    assert Renderer(sc, plane_chunks=64)._chunks_for((0, 0, 10, 10), 16) == 16  # never more than planes
+
+
+def test_chunked_planes_replayed_over_frames():
+    """The GPU's path: chunked planes with kept buffers and replayed launches (forced on a one-thread
+    CPU Renderer). The partial sums are cleared every frame, so a frame whose light has moved
+    holds nothing of the last one's."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 96, 54)
+    R = Renderer(sc, threads=1, plane_chunks=5)
+    R.replay = True
+    ref = Renderer(sc, threads=1)
+    light = sc.lights[0]
+    for scene in (sc, sc.replace(lights=[light.replace(intensity=0.25 * light.intensity)]), sc):
+        R.set_scene(scene)
+        ref.set_scene(scene)
+        got, want = R.render(planes=48), ref.render(planes=48)
+        assert np.abs(got.fog - want.fog).max() <= 2e-6 * want.fog.max()
+        assert np.array_equal(got.surface, want.surface)
