@@ -269,6 +269,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         s0 = iv[0]
         s1 = iv[1]
         if s1 < s0:
+            if wp.static(chunked):
+                partial[c, ty_, tx_] = wp.vec3(0.0)  # every chunk's sum is written: no clearing launch
             return
         s_surf = depth[py, px]
         dl = fr.dir_f + sx * fr.dir_x + sy * fr.dir_y
@@ -380,6 +382,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 partial[c, ty_, tx_] = C
             else:
                 fog[py, px] = fog[py, px] + C
+        elif wp.static(chunked):
+            partial[c, ty_, tx_] = wp.vec3(0.0)
 
         # ---- the surface this pixel sees, if it lies in the light volume
         if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and c == 0:
@@ -635,9 +639,9 @@ class Renderer:
         x0, y0, x1, y1 = rect
         pixels = max((x1 - x0) * (y1 - y0), 1)
         # a few resident threads per core of every SM hide the latency of the plane loop; chunks
-        # of fewer than 16 planes would spend more on set-up than on planes
+        # of fewer than 8 planes would spend more on set-up than on planes
         want = self.device.sm_count * 4096 // pixels
-        return int(max(1, min(want, 16, planes // 16)))
+        return int(max(1, min(want, 32, planes // 8)))
 
     def _launch_tiled(self, kernel, rect, make_inputs):
         x0, y0, x1, y1 = rect
@@ -835,7 +839,6 @@ class Renderer:
             counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
             x0, y0, x1, y1 = fp.rect
             if chunks > 1:
-                partial.zero_()  # threads of empty chunks write nothing
                 args = lambda: [view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded,  # noqa: E731
                                 counts, bounds, partial, chunks]
                 sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
