@@ -97,6 +97,22 @@ def time_frames(R, repeats, **kw):
     return statistics.median(times), res, res_host, max(readback, 0.0)
 
 
+def scaling_pairs(one, many, pairs, **kw):
+    """Frames of two Renderers taken in turns, so that the machine's drift (large on a shared
+    host) affects both alike: medians of each and of the per-pair ratios."""
+    one.render(to_host=False, **kw)
+    many.render(to_host=False, **kw)
+    a, b = [], []
+    for _ in range(pairs):
+        t = time.perf_counter()
+        one.render(to_host=False, **kw)
+        a.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        many.render(to_host=False, **kw)
+        b.append(time.perf_counter() - t)
+    return statistics.median(a), statistics.median(b), statistics.median(x / y for x, y in zip(a, b))
+
+
 def flops_per_fragment(sc, precision):
     out = {}
     for light in sc.lights:
@@ -291,11 +307,10 @@ def main():
             sc = scene_at("stage_spot", (640, 360))
             one = Renderer(sc, device="cpu", threads=1)
             allc = Renderer(sc, device="cpu")
-            t1 = time_frames(one, 3, planes=128)[0]
-            tn = time_frames(allc, 3, planes=128)[0]
-            extra["threads"] = dict(one_ms=t1 * 1e3, all_ms=tn * 1e3, cores=allc.threads, speedup=t1 / tn)
-            print(f"\nCPU scaling (stage_spot 640x360, 128 planes): 1 thread {t1 * 1e3:.0f} ms, "
-                  f"{allc.threads} threads {tn * 1e3:.0f} ms: {t1 / tn:.2f}x")
+            t1, tn, ratio = scaling_pairs(one, allc, 9, planes=128)
+            extra["threads"] = dict(one_ms=t1 * 1e3, all_ms=tn * 1e3, cores=allc.threads, speedup=ratio)
+            print(f"\nCPU scaling (stage_spot 640x360, 128 planes; median of 9 frame pairs, one after the other): "
+                  f"1 thread {t1 * 1e3:.0f} ms, {allc.threads} threads {tn * 1e3:.0f} ms: {ratio:.2f}x")
         if device.is_cuda:
             checks = gpu_checks(dev_name)
             extra["checks"] = checks
