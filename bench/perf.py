@@ -140,9 +140,10 @@ def run_numpy(sc, R, planes):
     return time.perf_counter() - t, fog + surf  # the plane and surface passes; maps and depth are shared inputs
 
 
-def coverage_case(device, threads, res=(640, 360), planes=128):
+def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None):
     """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
-    the frame with it minus the frame without it (same meshes: primary rays are not the light's)."""
+    the frame with it minus the frame without it (same meshes: primary rays are not the light's).
+    ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison)."""
     import trimesh
 
     floor = trimesh.creation.box(extents=(60, 0.1, 60))
@@ -156,7 +157,8 @@ def coverage_case(device, threads, res=(640, 360), planes=128):
     for label, width in (("10%", 0.23), ("100%", 0.95)):
         light = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
                              hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)
-        R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device, threads=threads)
+        R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device, threads=threads,
+                     plane_chunks=plane_chunks)
         t, r, _, _ = time_frames(R, reps, planes=planes)
         x0, y0, x1, y1 = r.lights[0].rect
         out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (res[0] * res[1]), r.fragments_shaded,
@@ -327,6 +329,12 @@ def main():
             if cov["10%"][3] is not None:
                 print(f"  the light's kernel alone (GPU time): {cov['10%'][3]:.3f} ms vs {cov['100%'][3]:.3f} ms: "
                       f"{cov['10%'][3] / cov['100%'][3]:.0%}")
+                one = coverage_case(dev_name, None, res, planes, plane_chunks=1)
+                extra["coverage"][f"{res[0]}x{res[1]} one thread per pixel"] = {
+                    k: dict(ms=v[0] * 1e3, kernel_ms=v[3]) for k, v in one.items()}
+                print(f"  with one thread per pixel (planes not split): {one['10%'][0] * 1e3:.3f} ms vs "
+                      f"{one['100%'][0] * 1e3:.3f} ms: {one['10%'][0] / one['100%'][0]:.0%}; kernels "
+                      f"{one['10%'][3]:.3f} vs {one['100%'][3]:.3f} ms")
         if not args.quick:
             mem = {}
             for name in scenes:
