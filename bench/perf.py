@@ -113,6 +113,39 @@ def scaling_pairs(one, many, pairs, **kw):
     return statistics.median(a), statistics.median(b), statistics.median(x / y for x, y in zip(a, b))
 
 
+@wp.kernel(enable_backward=False)
+def _arithmetic(out: wp.array(dtype=float), n: int):
+    i = wp.tid()
+    x = float(i) * 1.0e-6
+    for _k in range(n):
+        x = wp.sqrt(x * x + 1.0) * 0.999 + wp.exp(-x)
+    out[i] = x
+
+
+def core_ceiling(threads, pairs=9, items=8192, n=2000):
+    """What the machine's cores give at this moment: a pure-arithmetic kernel (no memory traffic,
+    no host work) on one thread and split over ``threads`` threads, in turns as scaling_pairs."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    out = wp.zeros(items, dtype=float, device="cpu")
+    parts = np.linspace(0, items, threads + 1).astype(int)
+
+    def run(a, b):
+        wp.launch(_arithmetic, dim=int(b - a), inputs=[out[int(a):int(b)], n], device="cpu")
+
+    run(0, 64)
+    ratios = []
+    with ThreadPoolExecutor(threads) as pool:
+        for _ in range(pairs):
+            t = time.perf_counter()
+            run(0, items)
+            t1 = time.perf_counter() - t
+            t = time.perf_counter()
+            list(pool.map(lambda ab: run(*ab), zip(parts[:-1], parts[1:])))
+            ratios.append(t1 / (time.perf_counter() - t))
+    return statistics.median(ratios)
+
+
 def flops_per_fragment(sc, precision):
     out = {}
     for light in sc.lights:
@@ -310,9 +343,12 @@ def main():
             one = Renderer(sc, device="cpu", threads=1)
             allc = Renderer(sc, device="cpu")
             t1, tn, ratio = scaling_pairs(one, allc, 9, planes=128)
-            extra["threads"] = dict(one_ms=t1 * 1e3, all_ms=tn * 1e3, cores=allc.threads, speedup=ratio)
+            ceiling = core_ceiling(allc.threads)
+            extra["threads"] = dict(one_ms=t1 * 1e3, all_ms=tn * 1e3, cores=allc.threads, speedup=ratio,
+                                    arithmetic_kernel_speedup=ceiling)
             print(f"\nCPU scaling (stage_spot 640x360, 128 planes; median of 9 frame pairs, one after the other): "
-                  f"1 thread {t1 * 1e3:.0f} ms, {allc.threads} threads {tn * 1e3:.0f} ms: {ratio:.2f}x")
+                  f"1 thread {t1 * 1e3:.0f} ms, {allc.threads} threads {tn * 1e3:.0f} ms: {ratio:.2f}x; "
+                  f"a pure-arithmetic kernel on the same cores just after: {ceiling:.2f}x")
         if device.is_cuda:
             checks = gpu_checks(dev_name)
             extra["checks"] = checks
