@@ -97,20 +97,23 @@ def time_frames(R, repeats, **kw):
     return statistics.median(times), res, res_host, max(readback, 0.0)
 
 
-def scaling_pairs(one, many, pairs, **kw):
-    """Frames of two Renderers taken in turns, so that the machine's drift (large on a shared
-    host) affects both alike: medians of each and of the per-pair ratios."""
-    one.render(to_host=False, **kw)
-    many.render(to_host=False, **kw)
+def in_turns(first, second, pairs):
+    """Time two calls taken in turns, so that the machine's drift (large on a shared host)
+    affects both alike: medians of each and of the per-pair ratios first / second."""
+    first()
+    second()
     a, b = [], []
     for _ in range(pairs):
-        t = time.perf_counter()
-        one.render(to_host=False, **kw)
-        a.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        many.render(to_host=False, **kw)
-        b.append(time.perf_counter() - t)
+        for fn, out in ((first, a), (second, b)):
+            t = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t)
     return statistics.median(a), statistics.median(b), statistics.median(x / y for x, y in zip(a, b))
+
+
+def scaling_pairs(one, many, pairs, **kw):
+    """Frames of two Renderers taken in turns (see in_turns)."""
+    return in_turns(lambda: one.render(to_host=False, **kw), lambda: many.render(to_host=False, **kw), pairs)
 
 
 @wp.kernel(enable_backward=False)
@@ -124,7 +127,7 @@ def _arithmetic(out: wp.array(dtype=float), n: int):
 
 def core_ceiling(threads, pairs=9, items=8192, n=2000):
     """What the machine's cores give at this moment: a pure-arithmetic kernel (no memory traffic,
-    no host work) on one thread and split over ``threads`` threads, in turns as scaling_pairs."""
+    no host work) on one thread and split over ``threads`` threads, taken in turns."""
     from concurrent.futures import ThreadPoolExecutor
 
     out = wp.zeros(items, dtype=float, device="cpu")
@@ -134,16 +137,9 @@ def core_ceiling(threads, pairs=9, items=8192, n=2000):
         wp.launch(_arithmetic, dim=int(b - a), inputs=[out[int(a):int(b)], n], device="cpu")
 
     run(0, 64)
-    ratios = []
     with ThreadPoolExecutor(threads) as pool:
-        for _ in range(pairs):
-            t = time.perf_counter()
-            run(0, items)
-            t1 = time.perf_counter() - t
-            t = time.perf_counter()
-            list(pool.map(lambda ab: run(*ab), zip(parts[:-1], parts[1:])))
-            ratios.append(t1 / (time.perf_counter() - t))
-    return statistics.median(ratios)
+        return in_turns(lambda: run(0, items), lambda: list(pool.map(lambda ab: run(*ab), zip(parts[:-1], parts[1:]))),
+                        pairs)[2]
 
 
 def flops_per_fragment(sc, precision):

@@ -48,7 +48,7 @@ def _apply_overrides(scene, args):
 
 
 def cmd_sequence(args, scene) -> int:
-    import os
+    import numpy as np
 
     from . import io
     from .sequence import FrameOptions, frame_path, parse_frames, preview_video, render_sequence
@@ -76,8 +76,6 @@ def cmd_sequence(args, scene) -> int:
             png = os.path.splitext(exr)[0] + ".png"
             if not os.path.isfile(png):  # a frame completed by an earlier run
                 ch = io.read_exr(exr)
-                import numpy as np
-
                 io.write_png(png, np.stack([ch["R"], ch["G"], ch["B"]], -1))
             pngs.append(png)
         fps = scene.animation.fps if scene.animation else 24.0

@@ -36,7 +36,7 @@ def atomic_write(path: str, what: str, write_fn):
     os.close(fd)
     try:
         write_fn(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; the output gets the usual mode
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes it private; the output gets the usual mode
         os.replace(tmp, path)
     except FogvolError:
         _remove(tmp)
@@ -48,10 +48,15 @@ def atomic_write(path: str, what: str, write_fn):
         raise FogvolError(f"cannot write {what}: {type(exc).__name__}: {exc}".split("\n")[0], file=path) from None
 
 
-def _umask() -> int:
+def _read_umask() -> int:
+    # os.umask can only be read by setting it; done once, at import, not while other threads
+    # (Dask's, the render pool's) may be creating files under the temporary mask
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+_UMASK = _read_umask()
 
 
 def _remove(p):

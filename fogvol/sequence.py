@@ -186,12 +186,11 @@ def render_sequence(scene_path: str, frames: list, pattern: str, opts: FrameOpti
 
     try:
         emit_in_order()
-        if not todo:
-            pass
-        elif client is None and not (use_dask if use_dask is not None else (scheduler or (workers or 1) > 1)):
+        in_process = client is None and not (use_dask if use_dask is not None else (scheduler or (workers or 1) > 1))
+        if todo and in_process:
             for n, p in todo:
                 done(render_frame(scene_path, n, p, opts))
-        else:
+        elif todo:
             _run_dask(scene_path, todo, opts, workers, scheduler, retries, done, client)
     finally:
         if bar is not None:
