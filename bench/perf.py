@@ -196,6 +196,58 @@ def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None
     return out
 
 
+def sweep_light_cost(device, res=(640, 360)):
+    """On a GPU: the plain spot's plane kernel (CUDA events) over footprint sizes and plane counts,
+    with the chunks the renderer picks and with one thread per pixel, and a least-squares line
+    time = fixed + per-fragment x fragments through each set: how much of a small light's cost
+    does not follow its fragments."""
+    import trimesh
+
+    @wp.kernel
+    def nothing(a: wp.array(dtype=float)):
+        i = wp.tid()
+        a[i] = a[i] + 1.0
+
+    buf = wp.zeros(res[0] * res[1], dtype=float, device=device)
+    wp.launch(nothing, dim=buf.shape, inputs=[buf], device=device)
+    empty = []
+    for _ in range(20):
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+        wp.launch(nothing, dim=buf.shape, inputs=[buf], device=device)
+        empty.append(sum(t.elapsed for t in wp.timing_end()))
+    print(f"an almost empty kernel over {res[0]}x{res[1]} threads: {statistics.median(empty) * 1e3:.1f} us (CUDA events)")
+    floor = trimesh.creation.box(extents=(60, 0.1, 60))
+    cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=res, near=0.1, far=60)
+    med = fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3)
+    meshes = [fv.Mesh(mesh=floor, translate=(0, -0.05, 0))]
+    rows, out = [], []
+    for chunks in (None, 1):
+        for planes in (16, 128):
+            pts = []
+            for width in (0.12, 0.23, 0.45, 0.7, 0.95):
+                light = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625,
+                                     wedge=0.02, hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)
+                R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device,
+                             plane_chunks=chunks)
+                r = R.render(planes=planes, to_host=False)
+                ms = light_kernel_ms(R, planes, repeats=9)
+                n = R._chunks_for(r.lights[0].rect, planes)
+                frags = R.render(planes=planes, stats=True).fragments_shaded
+                R.close()
+                pts.append((frags, ms))
+                rows.append([("auto" if chunks is None else chunks), planes, width, n, frags, f"{ms * 1e3:.1f}",
+                             f"{frags / ms / 1e6:.1f}"])
+                out.append(dict(chunks=chunks, planes=planes, width=width, used_chunks=n, fragments=frags,
+                                kernel_ms=ms))
+            f = np.array([p[0] for p in pts], float)
+            t = np.array([p[1] for p in pts], float)
+            b, a = np.polyfit(f, t, 1)
+            rows.append(["fit", planes, "", "", "", f"{a * 1e3:.1f} fixed",
+                         f"{1 / b / 1e6:.1f}" if b > 0 else "-"])
+    print(table(rows, ["chunks", "planes", "width", "used", "fragments", "kernel us", "Gfrag/s"]))
+    return dict(empty_kernel_ms=statistics.median(empty), points=out)
+
+
 def light_kernel_ms(R, planes, repeats=5):
     """GPU time of the light's plane kernel alone (CUDA events), median of a few frames: the
     device's share of the light's cost, apart from the host's launch overhead."""
@@ -279,6 +331,8 @@ def main():
     ap.add_argument("--json", help="write the tables here")
     ap.add_argument("--numpy-at-1080p", action="store_true")
     ap.add_argument("--no-numpy", action="store_true")
+    ap.add_argument("--sweep", action="store_true",
+                    help="GPU only: the small light's kernel over footprint sizes and plane counts, then exit")
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated default scenes (all)")
     args = ap.parse_args()
     scenes = [n for n in args.scenes.split(",") if n]
@@ -288,6 +342,12 @@ def main():
     devices = [d.alias for d in wp.get_devices()] if args.device == "all" else [args.device]
     if args.quick:
         devices = ["cpu"]
+    if args.sweep:
+        sweeps = [dict(device=wp.get_device(d).name, **sweep_light_cost(d)) for d in devices if wp.get_device(d).is_cuda]
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(sweeps, fh, indent=2)
+        return
     sizes = [((640, 360), 128)] if args.quick else [((1920, 1080), 256), ((640, 360), 128)]
     rows, results = [], []
     for dev_name in devices:

@@ -35,6 +35,8 @@ from .uberlight import (LIMITS, LightParams, features_of, light_constants, light
 LOG2E = 1.0 / math.log(2.0)
 
 
+REACH_MARGIN = 0.02  # relative, see Renderer._frame
+
 @wp.struct
 class View:
     width: int
@@ -76,14 +78,21 @@ class LightFrame:
     par_dir: wp.vec3  # parallel rays: propagation direction in light space
     par_len: float  # |(shearx, sheary, 1)|
     footprint: wp.vec2  # shadow texel footprint: per unit distance, constant (surface normal offset)
+    reach: float  # omni: a radius (light space) beyond which the light is exactly 0; else 0
 
 
 @wp.func(inline=True)
-def slab_weight(x: float, ds: float, T: float):
-    # ds (1 - exp(-x)) / x with x = sigma_t ds, T = exp(-x): finite as x -> 0 and as x -> inf
-    if x < 1.0e-4:
-        return ds * (1.0 - 0.5 * x + x * x / 6.0)
-    return ds * (1.0 - T) / x
+def slab(sigma_t: float, ds: float):
+    # (T, w): a slab's transmittance exp(-x) and in-scatter weight ds (1 - T) / x, x = sigma_t ds.
+    # Below x = 1/4 both come from one series, (1 - e^-x) / x = 1 - x/2 + x^2/6 - ..., cut after
+    # x^5 (relative error < 5e-8, below fp32's rounding): no exponential, no division, and no
+    # cancellation in 1 - T (whose relative error ~1e-7 / x the division would pass on to w).
+    x = sigma_t * ds
+    if x < 0.25:
+        p = 1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0 - x * (1.0 / 720.0)))))
+        return wp.vec2(1.0 - x * p, ds * p)
+    T = wp.exp(-x)
+    return wp.vec2(T, ds * (1.0 - T) / x)
 
 
 @wp.func(inline=True)
@@ -122,6 +131,20 @@ def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
     elif c[3] > 0.0:
         hi = -1.0
     return wp.vec2(lo, hi)
+
+
+@wp.func(inline=True)
+def sphere_interval(o: wp.vec3, d: wp.vec3, radius: float):
+    # the s with |o + s d| <= radius, from the ray's closest approach to the centre (well
+    # conditioned for a far origin and for grazing rays); empty (lo > hi) when it misses
+    a = wp.dot(d, d)
+    sc = -wp.dot(o, d) / a
+    q = o + sc * d
+    h2 = radius * radius - wp.dot(q, q)
+    if h2 < 0.0:
+        return wp.vec2(1.0, -1.0)
+    half = wp.sqrt(h2 / a)
+    return wp.vec2(sc - half, sc + half)
 
 
 @wp.func(inline=True)
@@ -319,6 +342,29 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             if wp.static(stats):
                 wp.atomic_add(counts, slot, nk + 1 + k_lo, 1)
                 wp.atomic_add(counts, slot, nk + 1 + k_hi + 1, -1)
+        # Outside an omni light's reach the depth window is exactly 0, so its fragments are not
+        # shaded: behind the reach C stays 0, and the slabs in front of it only attenuate, which
+        # the closing transmittance (below) does in closed form.
+        if wp.static(full or F.omni):
+            if fr.reach > 0.0 and k_hi >= k_lo:
+                rv = sphere_interval(fr.origin, dl, fr.reach)
+                if rv[1] < rv[0]:
+                    k_hi = k_lo - 1
+                else:
+                    r_lo = int(0)
+                    r_hi = int(0)
+                    if wp.static(equi):
+                        r_lo = lower_bound(bounds, j, rv[0], nk)
+                        r_hi = lower_bound(bounds, j, rv[1], nk) - 1
+                    else:
+                        inv_r = 1.0 / fr.spacing
+                        lim = float(nk + 1)
+                        r_lo = int(wp.ceil(wp.clamp((rv[0] - fr.start) * inv_r - j, -1.0, lim)))
+                        r_hi = int(wp.floor(wp.clamp((rv[1] - fr.start) * inv_r - j, -1.0, lim)))
+                    if r_hi < k_hi:
+                        k_hi = r_hi
+                        cut = False  # the slab the surface ends is not shaded
+                    k_lo = wp.max(k_lo, r_lo)
         # this thread's planes: all of them, or one chunk of them. In a homogeneous medium the
         # transmittance to a chunk's front is known in closed form, so chunks are independent.
         c_lo = k_lo
@@ -329,9 +375,9 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             c_hi = wp.min(c_lo + per - 1, k_hi)
         if c_hi >= c_lo:
             # uniform slabs share one transmittance and weight; the last may end at the surface
-            ds_u = fr.spacing * lr
-            T_u = wp.exp(-fr.sigma_t * ds_u)
-            w_u = slab_weight(fr.sigma_t * ds_u, ds_u, T_u)
+            Tw = slab(fr.sigma_t, fr.spacing * lr)
+            T_u = Tw[0]
+            w_u = Tw[1]
             # Uniform slabs but two: the first visited may end at the surface, and the eye may clip
             # the start of plane 0's (no other: its start is >= half a spacing). Theirs are found
             # here: written in the loop, the compiler evaluates the exponential for every fragment.
@@ -345,25 +391,32 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
                     if cut:
                         ds = (s_surf - b_first) * lr
-                    T_first = wp.exp(-fr.sigma_t * ds)
-                    w_first = slab_weight(fr.sigma_t * ds, ds, T_first)
+                    Tw = slab(fr.sigma_t, ds)
+                    T_first = Tw[0]
+                    w_first = Tw[1]
                 b_last = slab_start(bounds, k_lo, j)
                 if b_last == 0.0:
                     ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
-                    T_last = wp.exp(-fr.sigma_t * ds)
-                    w_last = slab_weight(fr.sigma_t * ds, ds, T_last)
+                    Tw = slab(fr.sigma_t, ds)
+                    T_last = Tw[0]
+                    w_last = Tw[1]
             C = wp.vec3(0.0)
+            b_next = float(0.0)  # equiangular: where the slab behind the current one starts
+            if wp.static(equi):
+                b_next = slab_start(bounds, c_hi + 1, j)
             for kk in range(c_hi - c_lo + 1):
                 k = c_hi - kk
                 T = T_u
                 w = w_u
                 if wp.static(equi):
                     b0 = slab_start(bounds, k, j)
-                    ds = (slab_start(bounds, k + 1, j) - b0) * lr
+                    ds = (b_next - b0) * lr
+                    b_next = b0
                     if k == k_hi and cut:
                         ds = (s_surf - b0) * lr
-                    T = wp.exp(-fr.sigma_t * ds)
-                    w = slab_weight(fr.sigma_t * ds, ds, T)
+                    Tw = slab(fr.sigma_t, ds)
+                    T = Tw[0]
+                    w = Tw[1]
                 else:
                     if k == k_hi:
                         T = T_first
@@ -712,6 +765,9 @@ class Renderer:
         fr.sigma_t = medium.sigma_t
         set_medium(fr, medium_constants(medium, light, precision, rounding))
         fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
+        # the margin is far above the rounding of the shader's distance in any precision (fp16:
+        # 2^-11), so no fragment it leaves out has a nonzero depth window
+        fr.reach = light.depth_range[1] * (1.0 + REACH_MARGIN) if light.type == "omni" else 0.0
         return fr
 
     def primary(self, view: View | None = None):
