@@ -169,25 +169,31 @@ def run_numpy(sc, R, planes):
     return time.perf_counter() - t, fog + surf  # the plane and surface passes; maps and depth are shared inputs
 
 
-def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None):
-    """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
-    the frame with it minus the frame without it (same meshes: primary rays are not the light's).
-    ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison)."""
+def coverage_scene(res, width):
+    """A plain spot at the camera aimed at a floor; ``width`` sets its footprint (None: no light)."""
     import trimesh
 
     floor = trimesh.creation.box(extents=(60, 0.1, 60))
     cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=res, near=0.1, far=60)
     med = fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3)
     meshes = [fv.Mesh(mesh=floor, translate=(0, -0.05, 0))]
+    lights = []
+    if width is not None:
+        lights = [fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
+                               hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)]
+    return fv.Scene(camera=cam, medium=med, lights=lights, meshes=meshes)
+
+
+def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None):
+    """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
+    the frame with it minus the frame without it (same meshes: primary rays are not the light's).
+    ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison)."""
     reps = 20 if wp.get_device(device).is_cuda else 3
-    empty = Renderer(fv.Scene(camera=cam, medium=med, lights=[], meshes=meshes), device=device, threads=threads)
+    empty = Renderer(coverage_scene(res, None), device=device, threads=threads)
     t_empty = time_frames(empty, reps, planes=planes)[0]
     out = {}
     for label, width in (("10%", 0.23), ("100%", 0.95)):
-        light = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625, wedge=0.02,
-                             hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)
-        R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device, threads=threads,
-                     plane_chunks=plane_chunks)
+        R = Renderer(coverage_scene(res, width), device=device, threads=threads, plane_chunks=plane_chunks)
         t, r, _, _ = time_frames(R, reps, planes=planes)
         x0, y0, x1, y1 = r.lights[0].rect
         out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (res[0] * res[1]), r.fragments_shaded,
@@ -201,8 +207,6 @@ def sweep_light_cost(device, res=(640, 360)):
     with the chunks the renderer picks and with one thread per pixel, and a least-squares line
     time = fixed + per-fragment x fragments through each set: how much of a small light's cost
     does not follow its fragments."""
-    import trimesh
-
     @wp.kernel
     def nothing(a: wp.array(dtype=float)):
         i = wp.tid()
@@ -216,19 +220,12 @@ def sweep_light_cost(device, res=(640, 360)):
         wp.launch(nothing, dim=buf.shape, inputs=[buf], device=device)
         empty.append(sum(t.elapsed for t in wp.timing_end()))
     print(f"an almost empty kernel over {res[0]}x{res[1]} threads: {statistics.median(empty) * 1e3:.1f} us (CUDA events)")
-    floor = trimesh.creation.box(extents=(60, 0.1, 60))
-    cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=res, near=0.1, far=60)
-    med = fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3)
-    meshes = [fv.Mesh(mesh=floor, translate=(0, -0.05, 0))]
     rows, out = [], []
     for chunks in (None, 1):
         for planes in (16, 128):
             pts = []
             for width in (0.12, 0.23, 0.45, 0.7, 0.95):
-                light = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=width, height=width * 0.5625,
-                                     wedge=0.02, hedge=0.02, intensity=10, roundness=0.5, cuton=0.2)
-                R = Renderer(fv.Scene(camera=cam, medium=med, lights=[light], meshes=meshes), device=device,
-                             plane_chunks=chunks)
+                R = Renderer(coverage_scene(res, width), device=device, plane_chunks=chunks)
                 r = R.render(planes=planes, to_host=False)
                 ms = light_kernel_ms(R, planes, repeats=9)
                 n = R._chunks_for(r.lights[0].rect, planes)
@@ -333,6 +330,8 @@ def main():
     ap.add_argument("--no-numpy", action="store_true")
     ap.add_argument("--sweep", action="store_true",
                     help="GPU only: the small light's kernel over footprint sizes and plane counts, then exit")
+    ap.add_argument("--small-light", action="store_true",
+                    help="only the coverage case's two lights at 640x360, three frames each (for a profiler)")
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated default scenes (all)")
     args = ap.parse_args()
     scenes = [n for n in args.scenes.split(",") if n]
@@ -342,6 +341,15 @@ def main():
     devices = [d.alias for d in wp.get_devices()] if args.device == "all" else [args.device]
     if args.quick:
         devices = ["cpu"]
+    if args.small_light:
+        for d in devices:
+            for label, width in (("10%", 0.23), ("100%", 0.95)):
+                R = Renderer(coverage_scene((640, 360), width), device=d)
+                for _ in range(3):
+                    R.render(planes=128, to_host=False)
+                wp.synchronize()
+                R.close()
+        return
     if args.sweep:
         sweeps = [dict(device=wp.get_device(d).name, **sweep_light_cost(d)) for d in devices if wp.get_device(d).is_cuda]
         if args.json:
