@@ -241,6 +241,14 @@ def sweep_light_cost(device, res=(640, 360)):
             b, a = np.polyfit(f, t, 1)
             rows.append(["fit", planes, "", "", "", f"{a * 1e3:.1f} fixed",
                          f"{1 / b / 1e6:.1f}" if b > 0 else "-"])
+    for chunks in (2, 4, 8, 16, 32):  # the ~10% light with its planes split in as many chunks
+        R = Renderer(coverage_scene(res, 0.23), device=device, plane_chunks=chunks)
+        r = R.render(planes=128, to_host=False)
+        ms = light_kernel_ms(R, 128, repeats=9)
+        frags = R.render(planes=128, stats=True).fragments_shaded
+        R.close()
+        rows.append([chunks, 128, 0.23, chunks, frags, f"{ms * 1e3:.1f}", f"{frags / ms / 1e6:.1f}"])
+        out.append(dict(chunks=chunks, planes=128, width=0.23, used_chunks=chunks, fragments=frags, kernel_ms=ms))
     print(table(rows, ["chunks", "planes", "width", "used", "fragments", "kernel us", "Gfrag/s"]))
     return dict(empty_kernel_ms=statistics.median(empty), points=out)
 
