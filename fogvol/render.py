@@ -33,9 +33,8 @@ from .uberlight import (LIMITS, LightParams, features_of, light_constants, light
                         Features)
 
 LOG2E = 1.0 / math.log(2.0)
+REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
 
-
-REACH_MARGIN = 0.02  # relative, see Renderer._frame
 
 @wp.struct
 class View:
