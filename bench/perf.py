@@ -206,7 +206,8 @@ def sweep_light_cost(device, res=(640, 360)):
     """On a GPU: the plain spot's plane kernel (CUDA events) over footprint sizes and plane counts,
     with the chunks the renderer picks and with one thread per pixel, and a least-squares line
     time = fixed + per-fragment x fragments through each set: how much of a small light's cost
-    does not follow its fragments."""
+    does not follow its fragments; then the ~10% light with forced chunk counts."""
+
     @wp.kernel
     def nothing(a: wp.array(dtype=float)):
         i = wp.tid()
@@ -221,34 +222,26 @@ def sweep_light_cost(device, res=(640, 360)):
         empty.append(sum(t.elapsed for t in wp.timing_end()))
     print(f"an almost empty kernel over {res[0]}x{res[1]} threads: {statistics.median(empty) * 1e3:.1f} us (CUDA events)")
     rows, out = [], []
+
+    def point(chunks, planes, width):
+        R = Renderer(coverage_scene(res, width), device=device, plane_chunks=chunks)
+        r = R.render(planes=planes, to_host=False)
+        ms = light_kernel_ms(R, planes, repeats=9)
+        used = R._chunks_for(r.lights[0].rect, planes)
+        frags = R.render(planes=planes, stats=True).fragments_shaded
+        R.close()
+        rows.append(["auto" if chunks is None else chunks, planes, width, used, frags, f"{ms * 1e3:.1f}",
+                     f"{frags / ms / 1e6:.1f}"])
+        out.append(dict(chunks=chunks, planes=planes, width=width, used_chunks=used, fragments=frags, kernel_ms=ms))
+        return frags, ms
+
     for chunks in (None, 1):
         for planes in (16, 128):
-            pts = []
-            for width in (0.12, 0.23, 0.45, 0.7, 0.95):
-                R = Renderer(coverage_scene(res, width), device=device, plane_chunks=chunks)
-                r = R.render(planes=planes, to_host=False)
-                ms = light_kernel_ms(R, planes, repeats=9)
-                n = R._chunks_for(r.lights[0].rect, planes)
-                frags = R.render(planes=planes, stats=True).fragments_shaded
-                R.close()
-                pts.append((frags, ms))
-                rows.append([("auto" if chunks is None else chunks), planes, width, n, frags, f"{ms * 1e3:.1f}",
-                             f"{frags / ms / 1e6:.1f}"])
-                out.append(dict(chunks=chunks, planes=planes, width=width, used_chunks=n, fragments=frags,
-                                kernel_ms=ms))
-            f = np.array([p[0] for p in pts], float)
-            t = np.array([p[1] for p in pts], float)
+            f, t = np.array([point(chunks, planes, width) for width in (0.12, 0.23, 0.45, 0.7, 0.95)], float).T
             b, a = np.polyfit(f, t, 1)
-            rows.append(["fit", planes, "", "", "", f"{a * 1e3:.1f} fixed",
-                         f"{1 / b / 1e6:.1f}" if b > 0 else "-"])
+            rows.append(["fit", planes, "", "", "", f"{a * 1e3:.1f} fixed", f"{1 / b / 1e6:.1f}" if b > 0 else "-"])
     for chunks in (2, 4, 8, 16, 32):  # the ~10% light with its planes split in as many chunks
-        R = Renderer(coverage_scene(res, 0.23), device=device, plane_chunks=chunks)
-        r = R.render(planes=128, to_host=False)
-        ms = light_kernel_ms(R, 128, repeats=9)
-        frags = R.render(planes=128, stats=True).fragments_shaded
-        R.close()
-        rows.append([chunks, 128, 0.23, chunks, frags, f"{ms * 1e3:.1f}", f"{frags / ms / 1e6:.1f}"])
-        out.append(dict(chunks=chunks, planes=128, width=0.23, used_chunks=chunks, fragments=frags, kernel_ms=ms))
+        point(chunks, 128, 0.23)
     print(table(rows, ["chunks", "planes", "width", "used", "fragments", "kernel us", "Gfrag/s"]))
     return dict(empty_kernel_ms=statistics.median(empty), points=out)
 
@@ -351,7 +344,7 @@ def main():
         devices = ["cpu"]
     if args.small_light:
         for d in devices:
-            for label, width in (("10%", 0.23), ("100%", 0.95)):
+            for width in (0.23, 0.95):  # ~10% and ~100% of the screen
                 R = Renderer(coverage_scene((640, 360), width), device=d)
                 for _ in range(3):
                     R.render(planes=128, to_host=False)
