@@ -226,9 +226,9 @@ def sweep_light_cost(device, res=(640, 360)):
     def point(chunks, planes, width):
         R = Renderer(coverage_scene(res, width), device=device, plane_chunks=chunks)
         r = R.render(planes=planes, to_host=False)
-        ms = light_kernel_ms(R, planes, repeats=9)
+        frags = r.fragments_shaded  # read before the next frames overwrite the GPU's kept buffers
         used = R._chunks_for(r.lights[0].rect, planes)
-        frags = R.render(planes=planes, stats=True).fragments_shaded
+        ms = light_kernel_ms(R, planes, repeats=9)
         R.close()
         rows.append(["auto" if chunks is None else chunks, planes, width, used, frags, f"{ms * 1e3:.1f}",
                      f"{frags / ms / 1e6:.1f}"])

@@ -893,25 +893,23 @@ class Renderer:
             # the counters are written only by the stats variant
             counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
             x0, y0, x1, y1 = fp.rect
-            if chunks > 1:
-                args = lambda: [view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded,  # noqa: E731
-                                counts, bounds, partial, chunks]
-                sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
-                dim = (chunks, y1 - y0, x1 - x0)
-                if replay:
-                    self._replay(("light", i), (view, setup, b), kernel, dim, args)
+
+            # called within this iteration only (a band's launch, or a launch being recorded)
+            def args(ox=x0, oy=y0, band=0):
+                return [view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
+                        partial, chunks]
+
+            dim = (y1 - y0, x1 - x0) if chunks == 1 else (chunks, y1 - y0, x1 - x0)
+            sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
+            if replay:
+                self._replay(("light", i), (view, setup, b), kernel, dim, args)
+                if chunks > 1:
                     self._replay(("sums", i), (setup, b), add_partials, dim[1:], sums)
-                else:
-                    wp.launch(kernel, dim=dim, inputs=args(), device=dev)
-                    wp.launch(add_partials, dim=dim[1:], inputs=sums(), device=dev)
-            elif replay:
-                self._replay(("light", i), (view, setup, b), kernel, (y1 - y0, x1 - x0), lambda: [
-                    view, x0, y0, 0, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, self._no_counts, bounds,
-                    self._no_partial, 1])
+            elif chunks > 1:
+                wp.launch(kernel, dim=dim, inputs=args(), device=dev)
+                wp.launch(add_partials, dim=dim[1:], inputs=sums(), device=dev)
             else:
-                self._launch_tiled(kernel, fp.rect, lambda ox, oy, band, fr=fr, lp=lp, counts=counts, bounds=bounds: [
-                    view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
-                    self._no_partial, 1])
+                self._launch_tiled(kernel, fp.rect, args)
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect)
             light_stats.append(st)
