@@ -34,6 +34,10 @@ from .uberlight import (LIMITS, LightParams, features_of, light_constants, light
 
 LOG2E = 1.0 / math.log(2.0)
 REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
+# CUDA code generation of the plane kernel: a register cap (None: the compiler's choice) and
+# threads per block; bench/gpu_tune.py measures them
+CUDA_MAX_REGISTERS = None
+CUDA_BLOCK_DIM = 256
 
 
 @wp.struct
@@ -228,7 +232,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
     """``chunked``: the launch has a leading dimension that splits every pixel's planes into
     chunks, each composited alone into ``partial`` (see add_partials), for light footprints too
     small to fill a GPU with one thread per pixel."""
-    key = (F.key(), hg, stats, equi, chunked)
+    key = (F.key(), hg, stats, equi, chunked, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM)
     if key in _RENDER_KERNELS:
         return _RENDER_KERNELS[key]
     light = light_function(F)
@@ -257,7 +261,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             p = mul(fr.phase[0], mul(y, mul(y, y)))
         return scl3(E, mul(att, p))
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
+    @wp.kernel(enable_backward=False, module="unique", cuda_max_registers=CUDA_MAX_REGISTERS,
+               module_options={"fuse_fp": F.precision == "fp32"})
     def shade_light(view: View, x0: int, y0: int, slot: int, fr: LightFrame, lp: LightParams,
                     depth: wp.array2d(dtype=float),
                     normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
@@ -480,7 +485,7 @@ def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", ro
     F = features_of(light, precision, rounding, shadow=shadow_map is not None)
     hg = medium.g != 0.0
     render_kernel(F, hg, False)
-    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, False, "fragments")]
+    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, False, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM, "fragments")]
     lp = to_params(light, light_constants(light, F, shadow_map), device)
     fr = LightFrame()
     set_medium(fr, medium_constants(medium, light, precision, rounding))
@@ -695,12 +700,12 @@ class Renderer:
         want = self.device.sm_count * 4096 // pixels
         return int(max(1, min(want, 32, planes // 8)))
 
-    def _launch_tiled(self, kernel, rect, make_inputs):
+    def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None):
         x0, y0, x1, y1 = rect
         h = y1 - y0
         w = x1 - x0
         if self._pool is None or h < 2 * self.threads:
-            wp.launch(kernel, dim=(h, w), inputs=make_inputs(x0, y0, 0), device=self.device)
+            wp.launch(kernel, dim=(h, w), inputs=make_inputs(x0, y0, 0), device=self.device, block_dim=block_dim)
             return
         # more bands than threads: light volumes are uneven on screen
         bands = min(h, self.bands)
@@ -734,14 +739,15 @@ class Renderer:
             self._launches = {}
         return b
 
-    def _replay(self, name, owners: tuple, kernel, dim, inputs):
+    def _replay(self, name, owners: tuple, kernel, dim, inputs, block_dim=None):
         """Launch ``kernel``, replaying the launch recorded for ``name`` while ``owners`` (the
         objects its arguments come from) are the same objects; else record it anew."""
         hit = self._launches.get(name)
         if hit is None or len(hit[0]) != len(owners) or any(a is not b for a, b in zip(hit[0], owners)):
             if len(self._launches) > 256:
                 self._launches = {}
-            cmd = wp.launch(kernel, dim=dim, inputs=inputs(), device=self.device, record_cmd=True)
+            cmd = wp.launch(kernel, dim=dim, inputs=inputs(), device=self.device, record_cmd=True,
+                            block_dim=block_dim)
             hit = (owners, cmd)
             self._launches[name] = hit
         hit[1].launch()
@@ -901,15 +907,16 @@ class Renderer:
 
             dim = (y1 - y0, x1 - x0) if chunks == 1 else (chunks, y1 - y0, x1 - x0)
             sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
+            bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
-                self._replay(("light", i), (view, setup, b), kernel, dim, args)
+                self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd)
                 if chunks > 1:
                     self._replay(("sums", i), (setup, b), add_partials, dim[1:], sums)
             elif chunks > 1:
-                wp.launch(kernel, dim=dim, inputs=args(), device=dev)
+                wp.launch(kernel, dim=dim, inputs=args(), device=dev, block_dim=bd)
                 wp.launch(add_partials, dim=dim[1:], inputs=sums(), device=dev)
             else:
-                self._launch_tiled(kernel, fp.rect, args)
+                self._launch_tiled(kernel, fp.rect, args, block_dim=bd)
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect)
             light_stats.append(st)

@@ -1,0 +1,103 @@
+"""The plane kernel's CUDA code generation against its cost: a register cap and threads per block.
+
+    python bench/gpu_tune.py [--device cuda:0] [--json PATH]
+
+For each setting (fogvol.render.CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM): the registers and local
+memory the compiler gave the plane kernel, the coverage case's two lights (perf.py: a plain spot
+over ~10% and ~100% of the screen) at 640x360/128 and 1920x1080/256 (GPU time of the light's
+kernel, CUDA events, and the frame with the light minus the frame without it), and the window
+scene at 1080p/256 with a static light (median frame ms). All on one device in one run, so the
+settings are compared side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+
+import warp as wp
+
+from perf import coverage_scene, light_kernel_ms, scene_at, time_frames
+from _common import table
+
+import fogvol.render as FR
+from fogvol.render import Renderer
+
+SETTINGS = [(None, 256), (None, 128), (128, 256), (96, 256), (80, 256), (64, 256), (64, 128)]
+
+
+def kernel_resources(R: Renderer) -> tuple[int, int]:
+    """(registers per thread, local bytes per thread) of the plane kernel of R's first light, from
+    the CUDA driver; (-1, -1) where that cannot be read."""
+    try:
+        setup = next(iter(R._setup_cache.values()))
+        kernel = setup[5]
+        dev = R.device
+        try:
+            hooks = kernel.module.get_kernel_hooks(kernel, dev)
+        except TypeError:
+            hooks = kernel.module.get_kernel_hooks(kernel, dev, FR.CUDA_BLOCK_DIM)
+        cuda = ctypes.CDLL("libcuda.so.1")
+        out = []
+        for attr in (4, 3):  # CU_FUNC_ATTRIBUTE_NUM_REGS, CU_FUNC_ATTRIBUTE_LOCAL_SIZE_BYTES
+            v = ctypes.c_int(-1)
+            cuda.cuFuncGetAttribute(ctypes.byref(v), attr, ctypes.c_void_p(hooks.forward))
+            out.append(v.value)
+        return out[0], out[1]
+    except Exception:  # noqa: BLE001 (a diagnostic only)
+        return -1, -1
+
+
+def coverage(device, res, planes, reps):
+    empty = Renderer(coverage_scene(res, None), device=device)
+    t_empty = time_frames(empty, reps, planes=planes)[0]
+    out, regs = {}, (-1, -1)
+    for label, width in (("10%", 0.23), ("100%", 0.95)):
+        R = Renderer(coverage_scene(res, width), device=device)
+        t = time_frames(R, reps, planes=planes)[0]
+        out[label] = ((t - t_empty) * 1e3, light_kernel_ms(R, planes, repeats=9) * 1e3)
+        regs = kernel_resources(R)
+        R.close()
+    empty.close()
+    return out, regs
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    device = wp.get_device(args.device)
+    reps = 20 if device.is_cuda else 1
+    rows, results = [], []
+    for maxreg, block in SETTINGS:
+        FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = maxreg, block
+        small, regs = coverage(args.device, (640, 360), 128, reps)
+        big, _ = coverage(args.device, (1920, 1080), 256, max(reps // 2, 1))
+        R = Renderer(scene_at("dusty_room", (1920, 1080)), device=args.device)
+        dusty = time_frames(R, reps, planes=256)[0] * 1e3
+        dusty24 = time_frames(R, reps, planes=256, precision="fp24")[0] * 1e3
+        R.close()
+        rec = dict(max_registers=maxreg, block_dim=block, registers=regs[0], local_bytes=regs[1],
+                   small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24)
+        results.append(rec)
+        s10, s100 = small["10%"], small["100%"]
+        b10, b100 = big["10%"], big["100%"]
+        rows.append([maxreg or "-", block, f"{regs[0]}/{regs[1]}",
+                     f"{s10[1]:.1f} / {s100[1]:.1f} ({s10[1] / s100[1]:.0%})",
+                     f"{s10[0]:.1f} / {s100[0]:.1f} ({s10[0] / s100[0]:.0%})",
+                     f"{b10[1]:.0f} / {b100[1]:.0f} ({b10[1] / b100[1]:.0%})",
+                     f"{dusty:.3f}", f"{dusty24:.3f}"])
+        print(rows[-1], flush=True)
+    print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
+          f"frame = frame with it minus without), 10% / 100% of the screen")
+    print(table(rows, ["maxreg", "block", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
+                       "dusty 1080p ms", "fp24 ms"]))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(dict(device=device.name, settings=results), fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
