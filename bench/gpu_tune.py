@@ -24,7 +24,7 @@ from _common import table
 import fogvol.render as FR
 from fogvol.render import Renderer
 
-SETTINGS = [(None, 256), (None, 128), (128, 256), (96, 256), (80, 256), (64, 256), (64, 128)]
+SETTINGS = [(None, 256), (None, 128), (88, 256), (80, 256), (80, 128), (72, 256), (64, 256), (64, 128)]
 
 
 def kernel_resources(R: Renderer) -> tuple[int, int]:
