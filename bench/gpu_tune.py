@@ -1,12 +1,15 @@
-"""The plane kernel's CUDA code generation against its cost: a register cap and threads per block.
+"""The plane kernel's CUDA code generation against its cost: fp32's hardware rcp/rsq/lg2 or the IEEE
+operations, a register cap and threads per block.
 
     python bench/gpu_tune.py [--device cuda:0] [--json PATH]
 
-For each setting (fogvol.render.CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM): the registers and local
+For each setting (fogvol.precision.HARDWARE_FP32, fogvol.render.CUDA_MAX_REGISTERS and
+CUDA_BLOCK_DIM): the registers and local
 memory the compiler gave the plane kernel, the coverage case's two lights (perf.py: a plain spot
 over ~10% and ~100% of the screen) at 640x360/128 and 1920x1080/256 (GPU time of the light's
 kernel, CUDA events, and the frame with the light minus the frame without it), and the window
-scene at 1080p/256 with a static light (median frame ms). All on one device in one run, so the
+scene at 1080p/256 with a static light, fp32 and fp24, and the omni scene at 1080p/256 fp32 (median
+frame ms). All on one device in one run, so the
 settings are compared side by side.
 """
 
@@ -19,12 +22,14 @@ import json
 import warp as wp
 
 from perf import coverage_scene, light_kernel_ms, scene_at, time_frames
-from _common import table
+from _common import SCENES, table
 
+import fogvol.precision as FP
 import fogvol.render as FR
+from fogvol.reference import relative_rmse
 from fogvol.render import Renderer
 
-SETTINGS = [(None, 256), (None, 128), (88, 256), (80, 256), (80, 128), (72, 256), (64, 256), (64, 128)]
+SETTINGS = [(False, None, 256), (True, None, 256), (True, None, 128), (True, 80, 256), (True, 64, 256)]
 
 
 def kernel_resources(R: Renderer) -> tuple[int, int]:
@@ -71,32 +76,46 @@ def main():
     device = wp.get_device(args.device)
     reps = 20 if device.is_cuda else 1
     rows, results = [], []
-    for maxreg, block in SETTINGS:
-        FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = maxreg, block
+    for hw, maxreg, block in SETTINGS:
+        FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = hw, maxreg, block
         small, regs = coverage(args.device, (640, 360), 128, reps)
         big, _ = coverage(args.device, (1920, 1080), 256, max(reps // 2, 1))
         R = Renderer(scene_at("dusty_room", (1920, 1080)), device=args.device)
         dusty = time_frames(R, reps, planes=256)[0] * 1e3
         dusty24 = time_frames(R, reps, planes=256, precision="fp24")[0] * 1e3
         R.close()
-        rec = dict(max_registers=maxreg, block_dim=block, registers=regs[0], local_bytes=regs[1],
-                   small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24)
+        R = Renderer(scene_at("lantern_omni", (1920, 1080)), device=args.device)
+        lantern = time_frames(R, reps, planes=256)[0] * 1e3
+        R.close()
+        rec = dict(hardware_fp32=hw, max_registers=maxreg, block_dim=block, registers=regs[0], local_bytes=regs[1],
+                   small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24,
+                   lantern_1080p_fp32_ms=lantern)
         results.append(rec)
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
-        rows.append([maxreg or "-", block, f"{regs[0]}/{regs[1]}",
+        rows.append(["hw" if hw else "ieee", maxreg or "-", block, f"{regs[0]}/{regs[1]}",
                      f"{s10[1]:.1f} / {s100[1]:.1f} ({s10[1] / s100[1]:.0%})",
                      f"{s10[0]:.1f} / {s100[0]:.1f} ({s10[0] / s100[0]:.0%})",
                      f"{b10[1]:.0f} / {b100[1]:.0f} ({b10[1] / b100[1]:.0%})",
-                     f"{dusty:.3f}", f"{dusty24:.3f}"])
+                     f"{dusty:.3f}", f"{dusty24:.3f}", f"{lantern:.3f}"])
         print(rows[-1], flush=True)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
           f"frame = frame with it minus without), 10% / 100% of the screen")
-    print(table(rows, ["maxreg", "block", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
-                       "dusty 1080p ms", "fp24 ms"]))
+    print(table(rows, ["fp32 ops", "maxreg", "block", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
+                       "dusty 1080p ms", "fp24 ms", "lantern 1080p ms"]))
+    # the hardware operations against the CPU's exact ones, on the default scenes
+    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = True, None, 256
+    checks = {}
+    for name in SCENES:
+        sc = scene_at(name, (640, 360))
+        for precision in ("fp32",):
+            gpu = Renderer(sc, device=args.device).render(precision=precision).beauty
+            cpu = Renderer(sc, device="cpu").render(precision=precision).beauty
+            checks[f"{name} {precision}"] = relative_rmse(gpu, cpu)
+            print(f"{name} {precision}: GPU (hardware fp32 ops) vs CPU relative rmse {checks[f'{name} {precision}']:.2e}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(dict(device=device.name, settings=results), fh, indent=2)
+            json.dump(dict(device=device.name, settings=results, gpu_vs_cpu=checks), fh, indent=2)
 
 
 if __name__ == "__main__":

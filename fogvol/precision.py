@@ -223,6 +223,54 @@ def warp_rounder(precision: str, mode: str = "nearest"):
 def exp2(x: float) -> float: ...
 
 
+# fp32 on a GPU: the hardware's reciprocal, reciprocal square root and log2 (one MUFU
+# instruction each, within 2 ulp, as a pixel shader's rcp, rsq and log are approximate) instead
+# of the IEEE-rounded division and square root, whose refinement and slow-path branches were a
+# fifth of the plane loop's instructions. The CPU keeps the exact operations.
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+float r;
+asm("rcp.approx.f32 %0, %1;" : "=f"(r) : "f"(x));
+return r;
+#else
+return 1.0f / x;
+#endif
+""")
+def rcp_hw(x: float) -> float: ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+float r;
+asm("rsqrt.approx.f32 %0, %1;" : "=f"(r) : "f"(x));
+return r;
+#else
+return 1.0f / ::sqrtf(x);
+#endif
+""")
+def rsq_hw(x: float) -> float: ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+float r;
+asm("lg2.approx.f32 %0, %1;" : "=f"(r) : "f"(x));
+return r;
+#else
+return ::log2f(x);
+#endif
+""")
+def lg2_hw(x: float) -> float: ...
+
+
+HARDWARE_FP32 = True  # False: fp32 uses the IEEE operations on a GPU too (kernels built after the change)
+
+
+def codegen_key() -> tuple:
+    """The settings, besides a kernel's features, that its generated code depends on."""
+    return (bool(HARDWARE_FP32),)
+
+
 class ShaderOps:
     """The ps_2_0 instruction vocabulary as Warp functions, each rounding its result once.
 
@@ -251,12 +299,19 @@ class ShaderOps:
         def mad(a: float, b: float, c: float):
             return R(a * b + c)
 
+        # the rounded precisions round exact results (see rcp_hw)
+        hw = precision == "fp32" and HARDWARE_FP32
+
         @wp.func(inline=True)
         def rcp(a: float):
+            if wp.static(hw):
+                return rcp_hw(a)
             return R(1.0 / a)
 
         @wp.func(inline=True)
         def rsq(a: float):
+            if wp.static(hw):
+                return rsq_hw(wp.abs(a))
             return R(1.0 / wp.sqrt(wp.abs(a)))
 
         @wp.func(inline=True)
@@ -265,6 +320,8 @@ class ShaderOps:
 
         @wp.func(inline=True)
         def lg2(a: float):
+            if wp.static(hw):
+                return lg2_hw(wp.abs(a))
             return R(wp.log2(wp.abs(a)))
 
         @wp.func(inline=True)
@@ -335,8 +392,9 @@ _OPS: dict = {}
 
 def shader_ops(precision: str, mode: str = "nearest") -> ShaderOps:
     key = (precision, mode if precision != "fp32" else "nearest")
-    if key not in _OPS:
-        _OPS[key] = ShaderOps(*key)
+    if key + codegen_key() not in _OPS:
+        _OPS[key + codegen_key()] = ShaderOps(*key)
+    key = key + codegen_key()
     return _OPS[key]
 
 

@@ -26,7 +26,7 @@ import warp as wp
 
 from . import planes as PL
 from .light import Uberlight
-from .precision import round_to, shader_ops
+from .precision import codegen_key, round_to, shader_ops
 from .scene import Scene
 from .shadow import build_shadow_map
 from .uberlight import (LIMITS, LightParams, features_of, light_constants, light_function, to_params,
@@ -232,7 +232,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
     """``chunked``: the launch has a leading dimension that splits every pixel's planes into
     chunks, each composited alone into ``partial`` (see add_partials), for light footprints too
     small to fill a GPU with one thread per pixel."""
-    key = (F.key(), hg, stats, equi, chunked, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM)
+    key = (F.key(), hg, stats, equi, chunked, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM) + codegen_key()
     if key in _RENDER_KERNELS:
         return _RENDER_KERNELS[key]
     light = light_function(F)
@@ -269,14 +269,16 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
-                    partial: wp.array3d(dtype=wp.vec3), chunks: int):
+                    partial: wp.array3d(dtype=wp.vec3), chunks: int, width: int, rows: int):
+        # a one-dimensional launch, split here in 32-bit arithmetic: a multi-dimensional wp.tid()
+        # divides 64-bit indices, a called routine on a GPU that costs as much as a plane
+        i = wp.tid()
+        tx_ = i % width
+        ty_ = i / width
         c = int(0)
-        ty_ = int(0)
-        tx_ = int(0)
         if wp.static(chunked):
-            c, ty_, tx_ = wp.tid()
-        else:
-            ty_, tx_ = wp.tid()
+            c = ty_ / rows
+            ty_ = ty_ - c * rows
         px = tx_ + x0
         py = ty_ + y0
         parallel = int(wp.static(1 if parallel_static else 0))
@@ -485,7 +487,8 @@ def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", ro
     F = features_of(light, precision, rounding, shadow=shadow_map is not None)
     hg = medium.g != 0.0
     render_kernel(F, hg, False)
-    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, False, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM, "fragments")]
+    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, False, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM) + codegen_key()
+                             + ("fragments",)]
     lp = to_params(light, light_constants(light, F, shadow_map), device)
     fr = LightFrame()
     set_medium(fr, medium_constants(medium, light, precision, rounding))
@@ -700,12 +703,14 @@ class Renderer:
         want = self.device.sm_count * 4096 // pixels
         return int(max(1, min(want, 32, planes // 8)))
 
-    def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None):
+    def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None, flat=False):
+        """``flat``: the kernel takes a one-dimensional launch of the rows' pixels."""
         x0, y0, x1, y1 = rect
         h = y1 - y0
         w = x1 - x0
         if self._pool is None or h < 2 * self.threads:
-            wp.launch(kernel, dim=(h, w), inputs=make_inputs(x0, y0, 0), device=self.device, block_dim=block_dim)
+            wp.launch(kernel, dim=h * w if flat else (h, w), inputs=make_inputs(x0, y0, 0), device=self.device,
+                      block_dim=block_dim)
             return
         # more bands than threads: light volumes are uneven on screen
         bands = min(h, self.bands)
@@ -714,7 +719,8 @@ class Renderer:
         def run(b):
             ya, yb = edges[b], edges[b + 1]
             if yb > ya:
-                wp.launch(kernel, dim=(yb - ya, w), inputs=make_inputs(x0, ya, b), device=self.device)
+                wp.launch(kernel, dim=(yb - ya) * w if flat else (yb - ya, w), inputs=make_inputs(x0, ya, b),
+                          device=self.device)
 
         first = 0
         if kernel not in self._loaded:
@@ -903,20 +909,20 @@ class Renderer:
             # called within this iteration only (a band's launch, or a launch being recorded)
             def args(ox=x0, oy=y0, band=0):
                 return [view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
-                        partial, chunks]
+                        partial, chunks, x1 - x0, y1 - y0]
 
-            dim = (y1 - y0, x1 - x0) if chunks == 1 else (chunks, y1 - y0, x1 - x0)
+            dim = chunks * (y1 - y0) * (x1 - x0)
             sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
             bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
                 self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd)
                 if chunks > 1:
-                    self._replay(("sums", i), (setup, b), add_partials, dim[1:], sums)
+                    self._replay(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0), sums)
             elif chunks > 1:
                 wp.launch(kernel, dim=dim, inputs=args(), device=dev, block_dim=bd)
-                wp.launch(add_partials, dim=dim[1:], inputs=sums(), device=dev)
+                wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=sums(), device=dev)
             else:
-                self._launch_tiled(kernel, fp.rect, args, block_dim=bd)
+                self._launch_tiled(kernel, fp.rect, args, block_dim=bd, flat=True)
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
                             rect=fp.rect)
             light_stats.append(st)

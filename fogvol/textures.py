@@ -23,13 +23,18 @@ _COORD_LIMIT = wp.constant(1.0e6)  # keeps float -> int conversion defined for w
 
 
 @wp.func(inline=True)
-def texel_index(i: int, n: int, wrap: int):
+def texel_pair(i: int, n: int, wrap: int):
+    # the indices of texels i and i + 1: wrapped (one integer remainder for both, which on a GPU
+    # is a long instruction sequence) or clamped to the edge
     if wrap != 0:
         r = i % n
         if r < 0:
             r = r + n
-        return r
-    return wp.clamp(i, 0, n - 1)
+        r1 = r + 1
+        if r1 == n:
+            r1 = 0
+        return wp.vec2i(r, r1)
+    return wp.vec2i(wp.clamp(i, 0, n - 1), wp.clamp(i + 1, 0, n - 1))
 
 
 @wp.func(inline=True)
@@ -47,10 +52,12 @@ def sample_bilinear(tex: wp.array2d(dtype=Any), u: float, v: float, wrap: int):
     y0 = wp.floor(y)
     fx = x - x0
     fy = y - y0
-    i0 = texel_index(int(x0), w, wrap)
-    i1 = texel_index(int(x0) + 1, w, wrap)
-    j0 = texel_index(int(y0), h, wrap)
-    j1 = texel_index(int(y0) + 1, h, wrap)
+    ii = texel_pair(int(x0), w, wrap)
+    jj = texel_pair(int(y0), h, wrap)
+    i0 = ii[0]
+    i1 = ii[1]
+    j0 = jj[0]
+    j1 = jj[1]
     top = tex[j0, i0] + fx * (tex[j0, i1] - tex[j0, i0])
     bot = tex[j1, i0] + fx * (tex[j1, i1] - tex[j1, i0])
     return top + fy * (bot - top)

@@ -34,7 +34,7 @@ import numpy as np
 import warp as wp
 
 from .light import Uberlight
-from .precision import round_to, shader_ops
+from .precision import codegen_key, round_to, shader_ops
 from .textures import NOISE_PERIOD, load_cookie, noise_texture, sample_bilinear
 
 MAX_BLOCKERS = 8  # blockers a light may carry (the full kernel loops over a runtime count)
@@ -466,7 +466,7 @@ _FUNCS: dict = {}
 
 def light_function(F: Features):
     """``light(P, lp) -> vec3``: colour x attenuation x (shadow/blocker mix) at light-space point P."""
-    key = F.key()
+    key = F.key() + codegen_key()
     if key in _FUNCS:
         return _FUNCS[key]
     O = shader_ops(F.precision, F.rounding)
@@ -811,7 +811,7 @@ _EVAL_KERNELS: dict = {}
 
 
 def _eval_kernel(F: Features):
-    key = F.key()
+    key = F.key() + codegen_key()
     if key not in _EVAL_KERNELS:
         light = light_function(F)
 
