@@ -80,3 +80,26 @@ aim = [0.5, 0.0, 0.0]
     with pytest.raises(FogvolError) as info:
         fv.load_scene(write_scene(text_missing, "m.toml"))
     assert "light[0].cookie = 'nope.png'" in str(info.value)
+
+
+@pytest.mark.parametrize("wrap", [1, 0])
+def test_warp_bilinear_matches_numpy_twin_off_the_texture(wrap):
+    # texel pairs across the edges: wrapped (one remainder for both texels, negative indices
+    # included) and clamped, against the float64 twin, on a non-square odd-sized texture
+    import warp as wp
+    from fogvol.textures import sample_bilinear
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def lookups(tex: wp.array2d(dtype=float), uv: wp.array(dtype=wp.vec2), wrap: int, out: wp.array(dtype=float)):
+        i = wp.tid()
+        out[i] = sample_bilinear(tex, uv[i][0], uv[i][1], wrap)
+
+    rng = np.random.default_rng(7)
+    tex = rng.uniform(0.0, 1.0, (5, 7)).astype(np.float32)
+    uv = np.concatenate([rng.uniform(-3.0, 4.0, (4000, 2)),
+                         np.stack(np.meshgrid(np.arange(-8, 9) / 7.0 + 0.5 / 7.0, np.arange(-6, 7) / 5.0), -1).reshape(-1, 2)])
+    uv = uv.astype(np.float32)
+    out = wp.empty(len(uv), dtype=float)
+    wp.launch(lookups, dim=len(uv), inputs=[wp.array(tex), wp.array(uv, dtype=wp.vec2), wrap, out])
+    want = bilinear_numpy(tex, uv[:, 0].astype(np.float64), uv[:, 1].astype(np.float64), bool(wrap))
+    np.testing.assert_allclose(out.numpy(), want, rtol=0, atol=2e-6)
