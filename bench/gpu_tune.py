@@ -29,7 +29,7 @@ import fogvol.render as FR
 from fogvol.reference import relative_rmse
 from fogvol.render import Renderer
 
-SETTINGS = [(False, None, 256), (True, None, 256), (True, 64, 256)]
+SETTINGS = [(False, None, 256), (True, None, 256)]  # (True, 64, 256): 64 registers, 120 B of spills
 
 
 def kernel_resources(R: Renderer) -> tuple[int, int]:
