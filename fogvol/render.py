@@ -270,8 +270,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
                     partial: wp.array3d(dtype=wp.vec3), chunks: int, width: int, rows: int):
-        # a one-dimensional launch, split here in 32-bit arithmetic: a multi-dimensional wp.tid()
-        # divides 64-bit indices, a called routine on a GPU that costs as much as a plane
+        # a one-dimensional launch, split here in 32-bit arithmetic (a multi-dimensional wp.tid()
+        # divides 64-bit indices: on a GPU a test and a branch around a called routine for each)
         i = wp.tid()
         tx_ = i % width
         ty_ = i / width
