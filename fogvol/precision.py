@@ -226,7 +226,7 @@ def exp2(x: float) -> float: ...
 # fp32 on a GPU: the hardware's reciprocal, reciprocal square root and log2 (one MUFU
 # instruction each, within 2 ulp, as a pixel shader's rcp, rsq and log are approximate) instead
 # of the IEEE-rounded division and square root, whose refinement and slow-path branches were a
-# fifth of the plane loop's instructions. The CPU keeps the exact operations.
+# third of a spot light's plane loop (bench/sass.py). The CPU keeps the exact operations.
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
@@ -391,10 +391,9 @@ _OPS: dict = {}
 
 
 def shader_ops(precision: str, mode: str = "nearest") -> ShaderOps:
-    key = (precision, mode if precision != "fp32" else "nearest")
-    if key + codegen_key() not in _OPS:
-        _OPS[key + codegen_key()] = ShaderOps(*key)
-    key = key + codegen_key()
+    key = (precision, mode if precision != "fp32" else "nearest") + codegen_key()
+    if key not in _OPS:
+        _OPS[key] = ShaderOps(*key[:2])
     return _OPS[key]
 
 
