@@ -54,6 +54,10 @@ def kernel_resources(R: Renderer) -> tuple[int, int]:
         return -1, -1
 
 
+def share(part, whole):
+    return f"{part / whole:.0%}" if whole > 0 else "-"  # kernel times are CUDA events: none on a CPU
+
+
 def coverage(device, res, planes, reps):
     empty = Renderer(coverage_scene(res, None), device=device)
     t_empty = time_frames(empty, reps, planes=planes)[0]
@@ -61,7 +65,7 @@ def coverage(device, res, planes, reps):
     for label, width in (("10%", 0.23), ("100%", 0.95)):
         R = Renderer(coverage_scene(res, width), device=device)
         t = time_frames(R, reps, planes=planes)[0]
-        out[label] = ((t - t_empty) * 1e3, light_kernel_ms(R, planes, repeats=9) * 1e3)
+        out[label] = ((t - t_empty) * 1e6, light_kernel_ms(R, planes, repeats=9) * 1e3)  # both in us
         regs = kernel_resources(R)
         R.close()
     empty.close()
@@ -94,9 +98,9 @@ def main():
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
         rows.append(["hw" if hw else "ieee", maxreg or "-", block, f"{regs[0]}/{regs[1]}",
-                     f"{s10[1]:.1f} / {s100[1]:.1f} ({s10[1] / s100[1]:.0%})",
-                     f"{s10[0]:.1f} / {s100[0]:.1f} ({s10[0] / s100[0]:.0%})",
-                     f"{b10[1]:.0f} / {b100[1]:.0f} ({b10[1] / b100[1]:.0%})",
+                     f"{s10[1]:.1f} / {s100[1]:.1f} ({share(s10[1], s100[1])})",
+                     f"{s10[0]:.1f} / {s100[0]:.1f} ({share(s10[0], s100[0])})",
+                     f"{b10[1]:.0f} / {b100[1]:.0f} ({share(b10[1], b100[1])})",
                      f"{dusty:.3f}", f"{dusty24:.3f}", f"{lantern:.3f}"])
         print(rows[-1], flush=True)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
