@@ -21,28 +21,28 @@ import json
 
 import warp as wp
 
-from perf import coverage_scene, light_kernel_ms, scene_at, time_frames
+from perf import coverage_case, coverage_scene, scene_at, time_frames
 from _common import SCENES, table
 
 import fogvol.precision as FP
 import fogvol.render as FR
 from fogvol.reference import relative_rmse
-from fogvol.render import Renderer
+from fogvol.render import Renderer, render
 
 SETTINGS = [(False, None, 256), (True, None, 256)]  # (True, 64, 256): 64 registers, 120 B of spills
 
 
-def kernel_resources(R: Renderer) -> tuple[int, int]:
-    """(registers per thread, local bytes per thread) of the plane kernel of R's first light, from
-    the CUDA driver; (-1, -1) where that cannot be read."""
+def kernel_resources(device) -> tuple[int, int]:
+    """(registers per thread, local bytes per thread) of the coverage spot's plane kernel, from the
+    CUDA driver; (-1, -1) where that cannot be read."""
+    R = Renderer(coverage_scene((640, 360), 0.23), device=device)
     try:
-        setup = next(iter(R._setup_cache.values()))
-        kernel = setup[5]
-        dev = R.device
+        R.render(planes=128, to_host=False)
+        kernel = next(iter(R._setup_cache.values()))[5]
         try:
-            hooks = kernel.module.get_kernel_hooks(kernel, dev)
+            hooks = kernel.module.get_kernel_hooks(kernel, R.device)
         except TypeError:
-            hooks = kernel.module.get_kernel_hooks(kernel, dev, FR.CUDA_BLOCK_DIM)
+            hooks = kernel.module.get_kernel_hooks(kernel, R.device, FR.CUDA_BLOCK_DIM)
         cuda = ctypes.CDLL("libcuda.so.1")
         out = []
         for attr in (4, 3):  # CU_FUNC_ATTRIBUTE_NUM_REGS, CU_FUNC_ATTRIBUTE_LOCAL_SIZE_BYTES
@@ -52,24 +52,18 @@ def kernel_resources(R: Renderer) -> tuple[int, int]:
         return out[0], out[1]
     except Exception:  # noqa: BLE001 (a diagnostic only)
         return -1, -1
+    finally:
+        R.close()
 
 
 def share(part, whole):
     return f"{part / whole:.0%}" if whole > 0 else "-"  # kernel times are CUDA events: none on a CPU
 
 
-def coverage(device, res, planes, reps):
-    empty = Renderer(coverage_scene(res, None), device=device)
-    t_empty = time_frames(empty, reps, planes=planes)[0]
-    out, regs = {}, (-1, -1)
-    for label, width in (("10%", 0.23), ("100%", 0.95)):
-        R = Renderer(coverage_scene(res, width), device=device)
-        t = time_frames(R, reps, planes=planes)[0]
-        out[label] = ((t - t_empty) * 1e6, light_kernel_ms(R, planes, repeats=9) * 1e3)  # both in us
-        regs = kernel_resources(R)
-        R.close()
-    empty.close()
-    return out, regs
+def coverage(device, res, planes):
+    """perf.py's coverage case, both costs in us: (frame with the light minus without, its kernel)."""
+    return {label: (t * 1e6, (kernel_ms or 0.0) * 1e3)
+            for label, (t, _, _, kernel_ms) in coverage_case(device, None, res, planes).items()}
 
 
 def main():
@@ -82,8 +76,9 @@ def main():
     rows, results = [], []
     for hw, maxreg, block in SETTINGS:
         FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = hw, maxreg, block
-        small, regs = coverage(args.device, (640, 360), 128, reps)
-        big, _ = coverage(args.device, (1920, 1080), 256, max(reps // 2, 1))
+        regs = kernel_resources(args.device)
+        small = coverage(args.device, (640, 360), 128)
+        big = coverage(args.device, (1920, 1080), 256)
         R = Renderer(scene_at("dusty_room", (1920, 1080)), device=args.device)
         dusty = time_frames(R, reps, planes=256)[0] * 1e3
         dusty24 = time_frames(R, reps, planes=256, precision="fp24")[0] * 1e3
@@ -112,11 +107,8 @@ def main():
     checks = {}
     for name in SCENES:
         sc = scene_at(name, (640, 360))
-        for precision in ("fp32",):
-            gpu = Renderer(sc, device=args.device).render(precision=precision).beauty
-            cpu = Renderer(sc, device="cpu").render(precision=precision).beauty
-            checks[f"{name} {precision}"] = relative_rmse(gpu, cpu)
-            print(f"{name} {precision}: GPU (hardware fp32 ops) vs CPU relative rmse {checks[f'{name} {precision}']:.2e}")
+        checks[f"{name} fp32"] = relative_rmse(render(sc, device=args.device).beauty, render(sc, device="cpu").beauty)
+        print(f"{name} fp32: GPU (hardware fp32 ops) vs CPU relative rmse {checks[f'{name} fp32']:.2e}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(device=device.name, settings=results, gpu_vs_cpu=checks), fh, indent=2)

@@ -228,11 +228,15 @@ def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int, out: w
 _RENDER_KERNELS: dict = {}
 
 
+def _kernel_key(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool) -> tuple:
+    return (F.key(), hg, stats, equi, chunked, CUDA_MAX_REGISTERS) + codegen_key()
+
+
 def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunked: bool = False):
     """``chunked``: the launch has a leading dimension that splits every pixel's planes into
     chunks, each composited alone into ``partial`` (see add_partials), for light footprints too
     small to fill a GPU with one thread per pixel."""
-    key = (F.key(), hg, stats, equi, chunked, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM) + codegen_key()
+    key = _kernel_key(F, hg, stats, equi, chunked)
     if key in _RENDER_KERNELS:
         return _RENDER_KERNELS[key]
     light = light_function(F)
@@ -241,6 +245,18 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
     parallel_static = F.parallel
     full = F.full
     tiny = LIMITS[F.precision]["tiny"]  # as the light function's: its r2 and rsq are shared
+
+    @wp.func(inline=True)
+    def planes_between(bounds: wp.array(dtype=float), j: float, lo: float, hi: float, start: float, inv: float,
+                       nk: int):
+        # (first, last): the planes whose samples lie in [lo, hi], none when last < first. Found in
+        # the bounds (equiangular) or from the spacing (uniform: an estimate to the rounding; the
+        # float is clamped first, so that a far bound keeps the int conversion defined)
+        if wp.static(equi):
+            return wp.vec2i(lower_bound(bounds, j, lo, nk), lower_bound(bounds, j, hi, nk) - 1)
+        lim = float(nk + 1)
+        return wp.vec2i(int(wp.ceil(wp.clamp((lo - start) * inv - j, -1.0, lim))),
+                        int(wp.floor(wp.clamp((hi - start) * inv - j, -1.0, lim))))
 
     @wp.func(inline=True)
     def distance_and_cos(P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
@@ -311,21 +327,17 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             j = interleaved(px, py)
         nk = fr.count
         cut = s_surf < s1
-        k_lo = int(0)
-        k_ras = int(0)
-        k_hi = int(0)
-        if wp.static(equi):
-            k_lo = lower_bound(bounds, j, s0, nk)
-            k_ras = lower_bound(bounds, j, s1, nk) - 1
-            k_hi = k_ras
-            if cut:
-                k_hi = lower_bound(bounds, j, s_surf, nk) - 1
-        else:
+        inv = float(0.0)
+        if wp.static(not equi):
             inv = 1.0 / fr.spacing
-            k_lo = wp.max(int(wp.ceil((s0 - fr.start) * inv - j)), 0)
-            k_ras = wp.min(int(wp.floor((s1 - fr.start) * inv - j)), nk - 1)
-            k_hi = k_ras
-            if cut:
+        span = planes_between(bounds, j, s0, s1, fr.start, inv, nk)
+        k_lo = wp.max(span[0], 0)
+        k_ras = wp.min(span[1], nk - 1)
+        k_hi = k_ras
+        if cut:
+            if wp.static(equi):
+                k_hi = lower_bound(bounds, j, s_surf, nk) - 1
+            else:
                 # the depth test compares the sample itself with the depth buffer: settle the
                 # estimate's rounding against the actual sample depths
                 k_hi = wp.clamp(int(wp.floor((s_surf - fr.start) * inv - j)), -1, k_ras)
@@ -357,20 +369,11 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 if rv[1] < rv[0]:
                     k_hi = k_lo - 1
                 else:
-                    r_lo = int(0)
-                    r_hi = int(0)
-                    if wp.static(equi):
-                        r_lo = lower_bound(bounds, j, rv[0], nk)
-                        r_hi = lower_bound(bounds, j, rv[1], nk) - 1
-                    else:
-                        inv_r = 1.0 / fr.spacing
-                        lim = float(nk + 1)
-                        r_lo = int(wp.ceil(wp.clamp((rv[0] - fr.start) * inv_r - j, -1.0, lim)))
-                        r_hi = int(wp.floor(wp.clamp((rv[1] - fr.start) * inv_r - j, -1.0, lim)))
-                    if r_hi < k_hi:
-                        k_hi = r_hi
+                    r = planes_between(bounds, j, rv[0], rv[1], fr.start, inv, nk)
+                    if r[1] < k_hi:
+                        k_hi = r[1]
                         cut = False  # the slab the surface ends is not shaded
-                    k_lo = wp.max(k_lo, r_lo)
+                    k_lo = wp.max(k_lo, r[0])
         # this thread's planes: all of them, or one chunk of them. In a homogeneous medium the
         # transmittance to a chunk's front is known in closed form, so chunks are independent.
         c_lo = k_lo
@@ -487,8 +490,7 @@ def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", ro
     F = features_of(light, precision, rounding, shadow=shadow_map is not None)
     hg = medium.g != 0.0
     render_kernel(F, hg, False)
-    kernel = _RENDER_KERNELS[(F.key(), hg, False, False, False, CUDA_MAX_REGISTERS, CUDA_BLOCK_DIM) + codegen_key()
-                             + ("fragments",)]
+    kernel = _RENDER_KERNELS[_kernel_key(F, hg, False, False, False) + ("fragments",)]
     lp = to_params(light, light_constants(light, F, shadow_map), device)
     fr = LightFrame()
     set_medium(fr, medium_constants(medium, light, precision, rounding))
@@ -720,7 +722,7 @@ class Renderer:
             ya, yb = edges[b], edges[b + 1]
             if yb > ya:
                 wp.launch(kernel, dim=(yb - ya) * w if flat else (yb - ya, w), inputs=make_inputs(x0, ya, b),
-                          device=self.device)
+                          device=self.device, block_dim=block_dim)
 
         first = 0
         if kernel not in self._loaded:
