@@ -1,10 +1,11 @@
-"""The plane kernel's CUDA code generation against its cost: fp32's hardware rcp/rsq/lg2 or the IEEE
-operations, a register cap and threads per block.
+"""The plane kernel's CUDA code generation and launch against its cost: fp32's hardware rcp/rsq/lg2
+or the IEEE operations, a register cap, threads per block, the threads a small light's chunks aim
+at, and frames launched as one CUDA graph or launch by launch.
 
-    python bench/gpu_tune.py [--device cuda:0] [--json PATH]
+    python bench/gpu_tune.py [--device cuda:0] [--json PATH] [--settings hw,ieee,...]
 
-For each setting (fogvol.precision.HARDWARE_FP32, fogvol.render.CUDA_MAX_REGISTERS and
-CUDA_BLOCK_DIM): the registers and local
+For each setting (fogvol.precision.HARDWARE_FP32, fogvol.render.CUDA_MAX_REGISTERS,
+CUDA_BLOCK_DIM, CHUNK_THREADS_PER_SM and CUDA_GRAPHS; named in SETTINGS): the registers and local
 memory the compiler gave the plane kernel, the coverage case's two lights (perf.py: a plain spot
 over ~10% and ~100% of the screen) at 640x360/128 and 1920x1080/256 (GPU time of the light's
 kernel, CUDA events, and the frame with the light minus the frame without it), and the window
@@ -29,7 +30,21 @@ import fogvol.render as FR
 from fogvol.reference import relative_rmse
 from fogvol.render import Renderer, render
 
-SETTINGS = [(False, None, 256), (True, None, 256)]  # (True, 64, 256): 64 registers, 120 B of spills
+# name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM, CUDA graphs);
+# the first is the default
+SETTINGS = {
+    "hw": (True, None, 256, 4096, True),
+    "ieee": (False, None, 256, 4096, True),
+    "no-graph": (True, None, 256, 4096, False),
+    "regs64": (True, 64, 256, 4096, True),  # 112-128 B of spills (bench/sass.py)
+    "regs80": (True, 80, 256, 4096, True),
+    "block128": (True, None, 128, 4096, True),
+    "chunks2048": (True, None, 256, 2048, True),
+}
+
+
+def apply(setting):
+    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM, FR.CUDA_GRAPHS = setting
 
 
 def kernel_resources(device) -> tuple[int, int]:
@@ -70,12 +85,14 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--json")
+    ap.add_argument("--settings", default=",".join(SETTINGS), help="names from SETTINGS, in order")
     args = ap.parse_args()
     device = wp.get_device(args.device)
     reps = 20 if device.is_cuda else 1
     rows, results = [], []
-    for hw, maxreg, block in SETTINGS:
-        FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = hw, maxreg, block
+    for name in args.settings.split(","):
+        hw, maxreg, block, chunk_threads, graphs = SETTINGS[name]
+        apply(SETTINGS[name])
         regs = kernel_resources(args.device)
         small = coverage(args.device, (640, 360), 128)
         big = coverage(args.device, (1920, 1080), 256)
@@ -86,13 +103,15 @@ def main():
         R = Renderer(scene_at("lantern_omni", (1920, 1080)), device=args.device)
         lantern = time_frames(R, reps, planes=256)[0] * 1e3
         R.close()
-        rec = dict(hardware_fp32=hw, max_registers=maxreg, block_dim=block, registers=regs[0], local_bytes=regs[1],
+        rec = dict(setting=name, hardware_fp32=hw, max_registers=maxreg, chunk_threads_per_sm=chunk_threads,
+                   cuda_graphs=graphs, block_dim=block, registers=regs[0], local_bytes=regs[1],
                    small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24,
                    lantern_1080p_fp32_ms=lantern)
         results.append(rec)
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
-        rows.append(["hw" if hw else "ieee", maxreg or "-", block, f"{regs[0]}/{regs[1]}",
+        rows.append([name, "hw" if hw else "ieee", maxreg or "-", block, chunk_threads, "yes" if graphs else "no",
+                     f"{regs[0]}/{regs[1]}",
                      f"{s10[1]:.1f} / {s100[1]:.1f} ({share(s10[1], s100[1])})",
                      f"{s10[0]:.1f} / {s100[0]:.1f} ({share(s10[0], s100[0])})",
                      f"{b10[1]:.0f} / {b100[1]:.0f} ({share(b10[1], b100[1])})",
@@ -100,10 +119,10 @@ def main():
         print(rows[-1], flush=True)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
           f"frame = frame with it minus without), 10% / 100% of the screen")
-    print(table(rows, ["fp32 ops", "maxreg", "block", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
+    print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "graph", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
                        "dusty 1080p ms", "fp24 ms", "lantern 1080p ms"]))
     # the hardware operations against the CPU's exact ones, on the default scenes
-    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM = True, None, 256
+    apply(SETTINGS["hw"])
     checks = {}
     for name in SCENES:
         sc = scene_at(name, (640, 360))

@@ -38,6 +38,10 @@ REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Rende
 # threads per block; bench/gpu_tune.py measures them
 CUDA_MAX_REGISTERS = None
 CUDA_BLOCK_DIM = 256
+# resident threads per SM that a small light's chunks of planes aim at, and whether repeated
+# frames are launched as one CUDA graph (Renderer.graph)
+CHUNK_THREADS_PER_SM = 4096
+CUDA_GRAPHS = True
 
 
 @wp.struct
@@ -292,9 +296,13 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         tx_ = i % width
         ty_ = i / width
         c = int(0)
+        owner = True  # the thread that adds the pixel's counters and surface: one per pixel
         if wp.static(chunked):
             c = ty_ / rows
             ty_ = ty_ - c * rows
+            # the last chunk has the fewest planes (the remainder), so the surface's extra light
+            # evaluation lengthens the shortest of the pixel's threads
+            owner = c == chunks - 1
         px = tx_ + x0
         py = ty_ + y0
         parallel = int(wp.static(1 if parallel_static else 0))
@@ -350,13 +358,16 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         if fr.fog == 0:  # a surfaces-only light: no planes
             k_ras = k_lo - 1
             k_hi = k_lo - 1
-        if k_ras >= k_lo and c == 0:
-            fill[py, px] = fill[py, px] + float(k_ras - k_lo + 1)
+        # The layers take atomic adds: one thread per pixel writes each, so the sum is the plain
+        # add's, but a GPU does not wait for the pixel's old value (a reduction, not a load). On a
+        # CPU Warp's atomic add is the plain read-modify-write.
+        if k_ras >= k_lo and owner:
+            wp.atomic_add(fill, py, px, float(k_ras - k_lo + 1))
             if wp.static(stats):
                 wp.atomic_add(counts, slot, k_lo, 1)
                 wp.atomic_add(counts, slot, k_ras + 1, -1)
-        if k_hi >= k_lo and c == 0:
-            shaded[py, px] = shaded[py, px] + float(k_hi - k_lo + 1)
+        if k_hi >= k_lo and owner:
+            wp.atomic_add(shaded, py, px, float(k_hi - k_lo + 1))
             if wp.static(stats):
                 wp.atomic_add(counts, slot, nk + 1 + k_lo, 1)
                 wp.atomic_add(counts, slot, nk + 1 + k_hi + 1, -1)
@@ -443,12 +454,12 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             if wp.static(chunked):
                 partial[c, ty_, tx_] = C
             else:
-                fog[py, px] = fog[py, px] + C
+                wp.atomic_add(fog, py, px, C)
         elif wp.static(chunked):
             partial[c, ty_, tx_] = wp.vec3(0.0)
 
         # ---- the surface this pixel sees, if it lies in the light volume
-        if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and c == 0:
+        if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and owner:
             P = fr.origin + s_surf * dl
             n = fr.to_light * normal[py, px]
             dist = wp.length(P)
@@ -465,7 +476,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 dc = distance_and_cos(P, dir_u, fr, parallel)
                 att = ex2(mul(mad(lr, s_surf, dc[0]), fr.att_log2))
                 k_d = mul(mul(ndl, att), 0.31830988618379067)
-                surf[py, px] = surf[py, px] + scl3(mul3(albedo[py, px], E), k_d)
+                wp.atomic_add(surf, py, px, scl3(mul3(albedo[py, px], E), k_d))
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
     def shade_fragments(fr: LightFrame, lp: LightParams, points: wp.array(dtype=wp.vec3),
@@ -626,6 +637,12 @@ class Renderer:
         self._buffers = None
         self._launches: dict = {}
         self.replay = self.device.is_cuda  # (tests set it on a one-thread CPU Renderer)
+        # A frame whose replayed launches are those of the frame before is captured once into a
+        # CUDA graph and then launched as one: the GPU no longer waits on the host between the
+        # launches (a few microseconds each, as much as a small light's kernel at 640x360).
+        self.graph = self.device.is_cuda and CUDA_GRAPHS
+        self._graph = None  # (the ops it was captured from, the graph)
+        self._last_ops: list = []
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
@@ -655,6 +672,8 @@ class Renderer:
         self.scene = scene
 
     def close(self):
+        self._graph = None
+        self._last_ops = []
         if self._pool is not None:
             self._pool.shutdown()
 
@@ -702,7 +721,7 @@ class Renderer:
         pixels = max((x1 - x0) * (y1 - y0), 1)
         # a few resident threads per core of every SM hide the latency of the plane loop; chunks
         # of fewer than 8 planes would spend more on set-up than on planes
-        want = self.device.sm_count * 4096 // pixels
+        want = self.device.sm_count * CHUNK_THREADS_PER_SM // pixels
         return int(max(1, min(want, 32, planes // 8)))
 
     def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None, flat=False):
@@ -748,8 +767,8 @@ class Renderer:
         return b
 
     def _replay(self, name, owners: tuple, kernel, dim, inputs, block_dim=None):
-        """Launch ``kernel``, replaying the launch recorded for ``name`` while ``owners`` (the
-        objects its arguments come from) are the same objects; else record it anew."""
+        """The launch of ``kernel`` recorded for ``name``, kept while ``owners`` (the objects its
+        arguments come from) are the same objects; else recorded anew."""
         hit = self._launches.get(name)
         if hit is None or len(hit[0]) != len(owners) or any(a is not b for a, b in zip(hit[0], owners)):
             if len(self._launches) > 256:
@@ -758,7 +777,25 @@ class Renderer:
                             block_dim=block_dim)
             hit = (owners, cmd)
             self._launches[name] = hit
-        hit[1].launch()
+        return hit[1]
+
+    def _run(self, ops: list):
+        """Run a frame's replayed work: recorded launches, and arrays to clear. The same ops (the
+        same objects) as the frame before are captured into a CUDA graph, which is then launched
+        while they stay the same; the ops are kept with it, so their ids stay theirs."""
+        same = len(ops) == len(self._last_ops) and all(a is b for a, b in zip(ops, self._last_ops))
+        self._last_ops = ops
+        g = self._graph
+        if self.graph and g is not None and len(g[0]) == len(ops) and all(a is b for a, b in zip(g[0], ops)):
+            wp.capture_launch(g[1])
+            return
+        if self.graph and same:
+            with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
+                _run_ops(ops)
+            self._graph = (ops, cap.graph)
+            wp.capture_launch(cap.graph)
+            return
+        _run_ops(ops)
 
     def _frame(self, light: Uberlight, fp, ps, medium, precision, rounding, sm, jitter) -> LightFrame:
         cam = self.scene.camera
@@ -821,7 +858,8 @@ class Renderer:
             out.append((fp, PL.place_planes(fp, planes, float(far[i]), kind, focus)))
         return out
 
-    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None):
+    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None,
+                before_place=None):
         """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds,
         chunks, their partial sums' buffer),
         or None where the light is not seen. Kept while the light, camera, medium and settings stay
@@ -834,6 +872,8 @@ class Renderer:
             self._setup_cache.clear()
         missing = [i for i, k in enumerate(keys) if k not in self._setup_cache]
         if missing:
+            if before_place is not None:
+                before_place()  # the depth buffer is read for the planes' far end
             placed = self._place_all([sc.lights[i] for i in missing], depth, planes, placement)
             if len(self._setup_cache) > 256:
                 self._setup_cache.clear()
@@ -884,11 +924,9 @@ class Renderer:
         if replay:
             b = self._frame_buffers(W, H)
             depth, normal, albedo = b["depth"], b["normal"], b["albedo"]
-            self._replay("primary", (view, self.mesh), primary_rays, (H, W), lambda: [
-                view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
             layers, counters, beauty = b["layers"], b["counters"], b["beauty"]
-            layers.zero_()
-            counters.zero_()
+            ops = [self._replay("primary", (view, self.mesh), primary_rays, (H, W), lambda: [
+                view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo]), layers, counters]
             fog, surf, fill, shaded = b["fog"], b["surf"], b["fill"], b["shaded"]
         else:
             depth, normal, albedo = self.primary(view)
@@ -899,8 +937,15 @@ class Renderer:
             beauty = wp.empty((H, W), dtype=wp.vec3, device=dev)
         light_stats = []
         pending = []
-        for i, (light, setup) in enumerate(zip(sc.lights, self._setups(depth, planes, precision, rounding, jitter,
-                                                                       placement, stats, full, cam_key))):
+
+        def flush():  # a light's new setup reads the depth buffer: the ops so far run first
+            _run_ops(ops)
+            ops.clear()
+            self._last_ops = []
+
+        setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, cam_key,
+                              before_place=flush if replay else None)
+        for i, (light, setup) in enumerate(zip(sc.lights, setups)):
             if setup is None:
                 continue
             fp, ps, F, lp, fr, kernel, bounds, chunks, partial = setup
@@ -917,9 +962,9 @@ class Renderer:
             sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
             bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
-                self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd)
+                ops.append(self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd))
                 if chunks > 1:
-                    self._replay(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0), sums)
+                    ops.append(self._replay(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0), sums))
             elif chunks > 1:
                 wp.launch(kernel, dim=dim, inputs=args(), device=dev, block_dim=bd)
                 wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=sums(), device=dev)
@@ -939,8 +984,9 @@ class Renderer:
         bg = wp.vec3(*rs.background)
         sigma_t = float(sc.medium.sigma_t)
         if replay:
-            self._replay(("composite", tuple(rs.background), sigma_t), (view, b), composite, (H, W), lambda: [
-                view, 0, 0, bg, sigma_t, fog, surf, depth, beauty])
+            ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b), composite, (H, W),
+                                    lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty]))
+            self._run(ops)
         else:
             self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
                 view, ox, oy, bg, sigma_t, fog, surf, depth, beauty])
@@ -953,6 +999,14 @@ class Renderer:
             arrays = [beauty, fog, surf, depth, fill, shaded]
         return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
                             lights=light_stats)
+
+
+def _run_ops(ops: list):
+    for op in ops:
+        if isinstance(op, wp.array):
+            op.zero_()
+        else:
+            op.launch()
 
 
 def render(scene: Scene, device: str = "cpu", **kwargs) -> RenderResult:
