@@ -40,6 +40,8 @@ SETTINGS = {
     "regs80": (True, 80, 256, 4096, True),
     "block128": (True, None, 128, 4096, True),
     "chunks2048": (True, None, 256, 2048, True),
+    "regs80-block128": (True, 80, 128, 4096, True),
+    "regs72-block128": (True, 72, 128, 4096, True),
 }
 
 

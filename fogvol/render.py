@@ -16,6 +16,7 @@ are lit by the same light function with their normal offset into the shadow map.
 from __future__ import annotations
 
 import math
+import operator
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -603,6 +604,73 @@ def _freeze(v):
     return v
 
 
+class _Token:
+    """A scene object's key with its hash kept: a frame's setup keys hash it once per frame."""
+    __slots__ = ("key", "hash")
+
+    def __init__(self, key):
+        self.key = key
+        self.hash = hash(key)
+
+    def __hash__(self):
+        return self.hash
+
+    def __eq__(self, other):
+        return self is other or (type(other) is _Token and self.hash == other.hash and self.key == other.key)
+
+
+class _Keys:
+    """The keys of scene objects (see _key), taken again only when one of an object's fields is not
+    the object it was, or a mutable one (a small array, a list, a nested scene object) was changed
+    in place: an unchanged light costs a comparison of its fields, not a snapshot of them."""
+
+    def __init__(self):
+        self._memo: dict = {}
+
+    def _probe(self, v):
+        # what shows an in-place change of a field whose object is the same (None: nothing can)
+        t = type(v)
+        if t is np.ndarray:
+            return v.tobytes() if v.size <= 64 else None  # large arrays are keyed by identity
+        if t is list:
+            return (tuple(v), tuple(self._probe(x) for x in v))
+        if t is tuple:
+            probes = tuple(self._probe(x) for x in v)
+            return None if all(p is None for p in probes) else probes
+        if hasattr(v, "__dataclass_fields__"):
+            return self(v)
+        return None
+
+    def _unchanged(self, v, p) -> bool:
+        t = type(v)
+        if t is np.ndarray:
+            return v.tobytes() == p
+        if t is list:
+            return (len(v) == len(p[0]) and all(map(operator.is_, v, p[0]))
+                    and all(q is None or self._unchanged(x, q) for x, q in zip(v, p[1])))
+        if t is tuple:
+            return all(q is None or self._unchanged(x, q) for x, q in zip(v, p))
+        return self(v) is p
+
+    def __call__(self, obj) -> _Token:
+        fields = vars(obj)
+        m = self._memo.get(id(obj))
+        if m is not None and m[0] is obj:
+            try:
+                same = fields == m[1]  # values compared by identity first: no array is compared
+            except ValueError:  # elementwise: an array field was replaced by another
+                same = False
+            if same and all(self._unchanged(fields[k], p) for k, p in m[2]):
+                return m[3]
+        if len(self._memo) > 1024:
+            self._memo.clear()
+        probes = tuple((k, p) for k, p in ((k, self._probe(v)) for k, v in fields.items()
+                                          if type(v) not in _SCALARS) if p is not None)
+        token = _Token(_key(obj))
+        self._memo[id(obj)] = (obj, dict(fields), probes, token)  # obj is kept, so its id stays its own
+        return token
+
+
 def default_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
@@ -628,6 +696,7 @@ class Renderer:
         self._uploads: dict = {}  # textures already on the device
         self._setup_cache: dict = {}  # per-light host-side setup of a frame
         self._view_cache = None
+        self._keys = _Keys()
         self._no_counts = wp.zeros((1, 1), dtype=int, device=self.device)
         self._no_partial = wp.zeros((1, 1, 1), dtype=wp.vec3, device=self.device)
         # On a GPU the frame buffers are kept and every launch is recorded once (wp.Launch) and
@@ -643,6 +712,7 @@ class Renderer:
         self.graph = self.device.is_cuda and CUDA_GRAPHS
         self._graph = None  # (the ops it was captured from, the graph)
         self._last_ops: list = []
+        self._frame_memo = None  # (inputs, buffers, ops, light stats, setups) of the last replayed frame
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
@@ -673,6 +743,7 @@ class Renderer:
 
     def close(self):
         self._graph = None
+        self._frame_memo = None
         self._last_ops = []
         if self._pool is not None:
             self._pool.shutdown()
@@ -696,7 +767,7 @@ class Renderer:
 
     def _view(self, cam_key=None) -> View:
         cam = self.scene.camera
-        cam_key = _key(cam) if cam_key is None else cam_key
+        cam_key = self._keys(cam) if cam_key is None else cam_key
         if self._view_cache is not None and self._view_cache[0] == cam_key:
             return self._view_cache[1]
         vw = View()
@@ -865,9 +936,10 @@ class Renderer:
         or None where the light is not seen. Kept while the light, camera, medium and settings stay
         the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
-        cam_key = _key(sc.camera) if cam_key is None else cam_key
-        base = (cam_key, _key(sc.medium), self._geometry, planes, precision, rounding, jitter, placement, stats, full)
-        keys = [(_key(light),) + base for light in sc.lights]
+        cam_key = self._keys(sc.camera) if cam_key is None else cam_key
+        base = (cam_key, self._keys(sc.medium), self._geometry, planes, precision, rounding, jitter, placement, stats,
+                full)
+        keys = [(self._keys(light),) + base for light in sc.lights]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
             self._setup_cache.clear()
         missing = [i for i, k in enumerate(keys) if k not in self._setup_cache]
@@ -917,9 +989,20 @@ class Renderer:
         cam = sc.camera
         W, H = cam.width, cam.height
         dev = self.device
-        cam_key = _key(cam)
+        cam_key = self._keys(cam)
         view = self._view(cam_key)
         replay = self.replay and self._pool is None and not stats
+        memo_key = None
+        if replay and self.reuse_shadow_maps:
+            # A frame whose inputs are the last frame's repeats its work (the same recorded launches,
+            # or their graph): no per-light host work at all, which at 640x360 would be a good part
+            # of a small light's cost.
+            memo_key = (cam_key, self._keys(sc.medium), self._keys(rs), tuple(map(self._keys, sc.lights)),
+                        self._geometry, planes, precision, rounding, jitter, placement, full)
+            m = self._frame_memo
+            if m is not None and m[0] == memo_key and m[1] is self._buffers:
+                self._run(m[2])
+                return self._result(t0, m[1], to_host, planes, precision, [_copied(st) for st in m[3]])
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
         if replay:
             b = self._frame_buffers(W, H)
@@ -939,9 +1022,11 @@ class Renderer:
         pending = []
 
         def flush():  # a light's new setup reads the depth buffer: the ops so far run first
+            nonlocal memo_key
             _run_ops(ops)
             ops.clear()
             self._last_ops = []
+            memo_key = None  # the ops are no longer the whole frame's
 
         setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, cam_key,
                               before_place=flush if replay else None)
@@ -987,18 +1072,37 @@ class Renderer:
             ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b), composite, (H, W),
                                     lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty]))
             self._run(ops)
-        else:
-            self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
-                view, ox, oy, bg, sigma_t, fog, surf, depth, beauty])
+            # kept with the ops: the setups (their arrays live while the ops may be run)
+            self._frame_memo = None if memo_key is None else (memo_key, b, ops, light_stats, setups)
+            return self._result(t0, b, to_host, planes, precision, light_stats)
+        self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
+            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty])
         if to_host:
-            # a CPU array's numpy() is a view: the kept buffers are copied out
-            arrays = [a.numpy().copy() if replay and dev.is_cpu else a.numpy()
-                      for a in (beauty, fog, surf, depth, fill, shaded)]
+            arrays = [a.numpy() for a in (beauty, fog, surf, depth, fill, shaded)]
         else:
             wp.synchronize_device(dev)
             arrays = [beauty, fog, surf, depth, fill, shaded]
         return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
                             lights=light_stats)
+
+    def _result(self, t0, b: dict, to_host: bool, planes: int, precision: str, light_stats) -> RenderResult:
+        """The result of a frame rendered into the kept buffers ``b``."""
+        layers = (b["beauty"], b["fog"], b["surf"], b["depth"], b["fill"], b["shaded"])
+        if to_host:
+            # a CPU array's numpy() is a view: the kept buffers are copied out
+            arrays = [a.numpy().copy() if self.device.is_cpu else a.numpy() for a in layers]
+        else:
+            wp.synchronize_device(self.device)
+            arrays = list(layers)
+        return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
+                            lights=light_stats)
+
+
+def _copied(st: LightStats) -> LightStats:
+    # a shallow copy, so that a frame's stats are its own (copy.copy costs a few microseconds)
+    out = object.__new__(LightStats)
+    out.__dict__.update(st.__dict__)
+    return out
 
 
 def _run_ops(ops: list):

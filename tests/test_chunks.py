@@ -80,3 +80,33 @@ def test_repeated_frames_launch_one_graph(monkeypatch):
     # its second records whole, the third is captured and the fourth replays the graph. The
     # dimmer light then starts over, and the first light's launches, replaced, are recorded anew.
     assert used == [0, 0, 1, 1, 0, 0, 1, 0]
+
+
+def test_repeated_frame_sees_a_light_changed_in_place():
+    """A repeated frame skips its host work, but not a light changed in place: a scalar field set
+    anew, its placement matrix edited element by element, or its shadow settings. Each change shows
+    in the very next frame, as a fresh Renderer renders it."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
+    R = Renderer(sc, threads=1, plane_chunks=3)
+    R.replay = R.graph = True
+    light = sc.lights[0]
+
+    def check():
+        got = R.render(planes=32)
+        want = Renderer(sc, threads=1, plane_chunks=3).render(planes=32)
+        assert np.array_equal(got.beauty, want.beauty)
+        return got.fog.max()
+
+    for _ in range(4):
+        bright = check()
+    light.intensity = 0.5 * light.intensity
+    assert check() == pytest.approx(0.5 * bright, rel=1e-5)
+    for _ in range(3):
+        check()
+    light.to_world[:3, 3] += light.to_world[:3, 2] * 0.3  # along the light's axis
+    moved = check()
+    assert moved != pytest.approx(0.5 * bright, rel=1e-3)
+    for _ in range(3):
+        check()
+    light.shadow.enabled = not light.shadow.enabled
+    check()
