@@ -1,11 +1,11 @@
 """The plane kernel's CUDA code generation and launch against its cost: fp32's hardware rcp/rsq/lg2
-or the IEEE operations, a register cap, threads per block, the threads a small light's chunks aim
-at, and frames launched as one CUDA graph or launch by launch.
+or the IEEE operations, a register cap, threads per block and the threads a small light's chunks
+aim at.
 
     python bench/gpu_tune.py [--device cuda:0] [--json PATH] [--settings hw,ieee,...]
 
 For each setting (fogvol.precision.HARDWARE_FP32, fogvol.render.CUDA_MAX_REGISTERS,
-CUDA_BLOCK_DIM, CHUNK_THREADS_PER_SM and CUDA_GRAPHS; named in SETTINGS): the registers and local
+CUDA_BLOCK_DIM and CHUNK_THREADS_PER_SM; named in SETTINGS): the registers and local
 memory the compiler gave the plane kernel, the coverage case's two lights (perf.py: a plain spot
 over ~10% and ~100% of the screen) at 640x360/128 and 1920x1080/256 (GPU time of the light's
 kernel, CUDA events, and the frame with the light minus the frame without it), and the window
@@ -30,23 +30,21 @@ import fogvol.render as FR
 from fogvol.reference import relative_rmse
 from fogvol.render import Renderer, render
 
-# name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM, CUDA graphs);
-# the first is the default
+# name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM); the first is
+# the default. On an H100 (this script, commit e424100) a cap of 72 or 80 registers and 128 threads
+# per block took the 1080p frames 9-13% below the compiler's 96 registers at 256 threads.
 SETTINGS = {
-    "hw": (True, None, 256, 4096, True),
-    "ieee": (False, None, 256, 4096, True),
-    "no-graph": (True, None, 256, 4096, False),
-    "regs64": (True, 64, 256, 4096, True),  # 112-128 B of spills (bench/sass.py)
-    "regs80": (True, 80, 256, 4096, True),
-    "block128": (True, None, 128, 4096, True),
-    "chunks2048": (True, None, 256, 2048, True),
-    "regs80-block128": (True, 80, 128, 4096, True),
-    "regs72-block128": (True, 72, 128, 4096, True),
+    "default": (True, 80, 128, 2048),
+    "ieee": (False, 80, 128, 2048),
+    "regs96-block256": (True, None, 256, 2048),
+    "regs72": (True, 72, 128, 2048),
+    "chunks4096": (True, 80, 128, 4096),
+    "chunks1024": (True, 80, 128, 1024),
 }
 
 
 def apply(setting):
-    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM, FR.CUDA_GRAPHS = setting
+    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM = setting
 
 
 def kernel_resources(device) -> tuple[int, int]:
@@ -93,7 +91,7 @@ def main():
     reps = 20 if device.is_cuda else 1
     rows, results = [], []
     for name in args.settings.split(","):
-        hw, maxreg, block, chunk_threads, graphs = SETTINGS[name]
+        hw, maxreg, block, chunk_threads = SETTINGS[name]
         apply(SETTINGS[name])
         regs = kernel_resources(args.device)
         small = coverage(args.device, (640, 360), 128)
@@ -106,13 +104,13 @@ def main():
         lantern = time_frames(R, reps, planes=256)[0] * 1e3
         R.close()
         rec = dict(setting=name, hardware_fp32=hw, max_registers=maxreg, chunk_threads_per_sm=chunk_threads,
-                   cuda_graphs=graphs, block_dim=block, registers=regs[0], local_bytes=regs[1],
+                   block_dim=block, registers=regs[0], local_bytes=regs[1],
                    small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24,
                    lantern_1080p_fp32_ms=lantern)
         results.append(rec)
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
-        rows.append([name, "hw" if hw else "ieee", maxreg or "-", block, chunk_threads, "yes" if graphs else "no",
+        rows.append([name, "hw" if hw else "ieee", maxreg or "-", block, chunk_threads,
                      f"{regs[0]}/{regs[1]}",
                      f"{s10[1]:.1f} / {s100[1]:.1f} ({share(s10[1], s100[1])})",
                      f"{s10[0]:.1f} / {s100[0]:.1f} ({share(s10[0], s100[0])})",
@@ -121,10 +119,10 @@ def main():
         print(rows[-1], flush=True)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
           f"frame = frame with it minus without), 10% / 100% of the screen")
-    print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "graph", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
+    print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
                        "dusty 1080p ms", "fp24 ms", "lantern 1080p ms"]))
     # the hardware operations against the CPU's exact ones, on the default scenes
-    apply(SETTINGS["hw"])
+    apply(SETTINGS["default"])
     checks = {}
     for name in SCENES:
         sc = scene_at(name, (640, 360))

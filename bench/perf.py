@@ -85,8 +85,7 @@ def scene_at(name, res):
 
 
 def time_frames(R, repeats, **kw):
-    for _ in range(3 if getattr(R, "graph", False) else 1):  # warm-up: compiles and loads every kernel variant (and the
-        R.render(to_host=False, **kw)  # third frame captures the frame's CUDA graph)
+    R.render(to_host=False, **kw)  # warm-up: compiles and loads every kernel variant
     times, res = [], None
     for _ in range(repeats):
         t = time.perf_counter()
@@ -251,12 +250,10 @@ def light_kernel_ms(R, planes, repeats=5):
     """GPU time of the light's plane kernel alone (CUDA events), median of a few frames: the
     device's share of the light's cost, apart from the host's launch overhead."""
     times = []
-    graph, R.graph = getattr(R, "graph", False), False  # Warp times the launches, not the nodes of a graph
     for _ in range(repeats):
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
         R.render(planes=planes, to_host=False)
         times.append(sum(t.elapsed for t in wp.timing_end() if "shade_light" in t.name))
-    R.graph = graph
     return statistics.median(times)
 
 

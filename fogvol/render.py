@@ -35,14 +35,13 @@ from .uberlight import (LIMITS, LightParams, features_of, light_constants, light
 
 LOG2E = 1.0 / math.log(2.0)
 REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
-# CUDA code generation of the plane kernel: a register cap (None: the compiler's choice) and
-# threads per block; bench/gpu_tune.py measures them
-CUDA_MAX_REGISTERS = None
-CUDA_BLOCK_DIM = 256
-# resident threads per SM that a small light's chunks of planes aim at, and whether repeated
-# frames are launched as one CUDA graph (Renderer.graph)
-CHUNK_THREADS_PER_SM = 4096
-CUDA_GRAPHS = True
+# CUDA code generation of the plane kernel: a register cap (None: the compiler's choice, 96 for
+# fp32) and threads per block, and the threads per SM a small light's chunks of planes aim at.
+# bench/gpu_tune.py measures them side by side; on an H100, 80 registers (48 B spilled) in blocks
+# of 128 run the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
+CUDA_MAX_REGISTERS = 80
+CUDA_BLOCK_DIM = 128
+CHUNK_THREADS_PER_SM = 2048
 
 
 @wp.struct
@@ -706,12 +705,6 @@ class Renderer:
         self._buffers = None
         self._launches: dict = {}
         self.replay = self.device.is_cuda  # (tests set it on a one-thread CPU Renderer)
-        # A frame whose replayed launches are those of the frame before is captured once into a
-        # CUDA graph and then launched as one: the GPU no longer waits on the host between the
-        # launches (a few microseconds each, as much as a small light's kernel at 640x360).
-        self.graph = self.device.is_cuda and CUDA_GRAPHS
-        self._graph = None  # (the ops it was captured from, the graph)
-        self._last_ops: list = []
         self._frame_memo = None  # (inputs, buffers, ops, light stats, setups) of the last replayed frame
         self.bands = self.threads * 8 if self._pool is not None else 1
 
@@ -742,9 +735,7 @@ class Renderer:
         self.scene = scene
 
     def close(self):
-        self._graph = None
         self._frame_memo = None
-        self._last_ops = []
         if self._pool is not None:
             self._pool.shutdown()
 
@@ -849,24 +840,6 @@ class Renderer:
             hit = (owners, cmd)
             self._launches[name] = hit
         return hit[1]
-
-    def _run(self, ops: list):
-        """Run a frame's replayed work: recorded launches, and arrays to clear. The same ops (the
-        same objects) as the frame before are captured into a CUDA graph, which is then launched
-        while they stay the same; the ops are kept with it, so their ids stay theirs."""
-        same = len(ops) == len(self._last_ops) and all(a is b for a, b in zip(ops, self._last_ops))
-        self._last_ops = ops
-        g = self._graph
-        if self.graph and g is not None and len(g[0]) == len(ops) and all(a is b for a, b in zip(g[0], ops)):
-            wp.capture_launch(g[1])
-            return
-        if self.graph and same:
-            with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
-                _run_ops(ops)
-            self._graph = (ops, cap.graph)
-            wp.capture_launch(cap.graph)
-            return
-        _run_ops(ops)
 
     def _frame(self, light: Uberlight, fp, ps, medium, precision, rounding, sm, jitter) -> LightFrame:
         cam = self.scene.camera
@@ -994,14 +967,13 @@ class Renderer:
         replay = self.replay and self._pool is None and not stats
         memo_key = None
         if replay and self.reuse_shadow_maps:
-            # A frame whose inputs are the last frame's repeats its work (the same recorded launches,
-            # or their graph): no per-light host work at all, which at 640x360 would be a good part
-            # of a small light's cost.
+            # A frame whose inputs are the last frame's reruns its recorded launches, with no
+            # per-light host work (at 640x360 that was a third of a small light's cost).
             memo_key = (cam_key, self._keys(sc.medium), self._keys(rs), tuple(map(self._keys, sc.lights)),
                         self._geometry, planes, precision, rounding, jitter, placement, full)
             m = self._frame_memo
             if m is not None and m[0] == memo_key and m[1] is self._buffers:
-                self._run(m[2])
+                _run_ops(m[2])
                 return self._result(t0, m[1], to_host, planes, precision, [_copied(st) for st in m[3]])
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
         if replay:
@@ -1025,7 +997,6 @@ class Renderer:
             nonlocal memo_key
             _run_ops(ops)
             ops.clear()
-            self._last_ops = []
             memo_key = None  # the ops are no longer the whole frame's
 
         setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, cam_key,
@@ -1071,7 +1042,7 @@ class Renderer:
         if replay:
             ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b), composite, (H, W),
                                     lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty]))
-            self._run(ops)
+            _run_ops(ops)
             # kept with the ops: the setups (their arrays live while the ops may be run)
             self._frame_memo = None if memo_key is None else (memo_key, b, ops, light_stats, setups)
             return self._result(t0, b, to_host, planes, precision, light_stats)

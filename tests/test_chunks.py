@@ -50,45 +50,13 @@ def test_chunked_planes_replayed_over_frames():
         assert np.array_equal(got.surface, want.surface)
 
 
-def test_repeated_frames_launch_one_graph(monkeypatch):
-    """On a GPU a frame whose replayed launches are the last frame's is captured into one graph and
-    then launched as a whole (Warp captures on the CPU too, so the path runs here). Graph frames
-    must equal frames launched one by one, and a changed light must leave the graph unused until
-    its own launches repeat: the light's intensity shows in the very frame it changes."""
-    import warp as wp
-
-    launched = []
-    real = wp.capture_launch
-    monkeypatch.setattr(wp, "capture_launch", lambda g, *a, **k: (launched.append(g), real(g, *a, **k))[1])
-    sc = small(fv.load_scene(scene_path("stage_spot")), 96, 54)
-    light = sc.lights[0]
-    dim = sc.replace(lights=[light.replace(intensity=0.25 * light.intensity)])
-    R = Renderer(sc, threads=1, plane_chunks=5)
-    R.replay = R.graph = True
-    ref = Renderer(sc, threads=1, plane_chunks=5)
-    ref.replay, ref.graph = True, False
-    used = []
-    for scene in (sc, sc, sc, sc, dim, dim, dim, sc):
-        R.set_scene(scene)
-        ref.set_scene(scene)
-        n = len(launched)
-        got, want = R.render(planes=48), ref.render(planes=48)
-        used.append(len(launched) - n)
-        for a in ("beauty", "fog", "surface", "fill", "shaded"):
-            assert np.array_equal(getattr(got, a), getattr(want, a)), a
-    # A new light's first frame places its planes between launches (it reads the depth buffer),
-    # its second records whole, the third is captured and the fourth replays the graph. The
-    # dimmer light then starts over, and the first light's launches, replaced, are recorded anew.
-    assert used == [0, 0, 1, 1, 0, 0, 1, 0]
-
-
 def test_repeated_frame_sees_a_light_changed_in_place():
     """A repeated frame skips its host work, but not a light changed in place: a scalar field set
     anew, its placement matrix edited element by element, or its shadow settings. Each change shows
     in the very next frame, as a fresh Renderer renders it."""
     sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
     R = Renderer(sc, threads=1, plane_chunks=3)
-    R.replay = R.graph = True
+    R.replay = True
     light = sc.lights[0]
 
     def check():
