@@ -54,10 +54,9 @@ def kernel_resources(device) -> tuple[int, int]:
     try:
         R.render(planes=128, to_host=False)
         kernel = next(iter(R._setup_cache.values()))[5]
-        try:
-            hooks = kernel.module.get_kernel_hooks(kernel, R.device)
-        except TypeError:
-            hooks = kernel.module.get_kernel_hooks(kernel, R.device, FR.CUDA_BLOCK_DIM)
+        # the module is loaded for the block size it was launched with, not its default one
+        ex = kernel.module.execs[(R.device.context, FR.CUDA_BLOCK_DIM)]
+        hooks = ex.get_kernel_hooks(kernel)
         cuda = ctypes.CDLL("libcuda.so.1")
         out = []
         for attr in (4, 3):  # CU_FUNC_ATTRIBUTE_NUM_REGS, CU_FUNC_ATTRIBUTE_LOCAL_SIZE_BYTES
@@ -65,7 +64,8 @@ def kernel_resources(device) -> tuple[int, int]:
             cuda.cuFuncGetAttribute(ctypes.byref(v), attr, ctypes.c_void_p(hooks.forward))
             out.append(v.value)
         return out[0], out[1]
-    except Exception:  # noqa: BLE001 (a diagnostic only)
+    except Exception as e:  # noqa: BLE001 (a diagnostic only)
+        print(f"registers not read: {type(e).__name__}: {e}", flush=True)
         return -1, -1
     finally:
         R.close()
