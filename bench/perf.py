@@ -319,8 +319,8 @@ def gpu_checks(dev_name):
             a = Renderer(sc, device="cpu").render(planes=64, precision=precision).beauty
             b = Renderer(sc, device=dev_name).render(planes=64, precision=precision).beauty
             out[f"{name} {precision} gpu vs cpu rmse"] = relative_rmse(b, a)
-    # the small light's planes split over threads and joined on the GPU by the last to finish: the
-    # fog of several repeated frames against the CPU's one thread per pixel
+    # the small light's planes split over threads and summed on the GPU: the fog of several
+    # repeated frames against the CPU's one thread per pixel
     sc = coverage_scene((640, 360), 0.23)
     a = Renderer(sc, device="cpu").render(planes=128).fog
     R = Renderer(sc, device=dev_name)

@@ -166,16 +166,14 @@ def interleaved(px: int, py: int):
     return (float(b) + 0.5) / 16.0
 
 
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-__threadfence();
-#endif
-return x;
-""")
-def memory_fence(x: int) -> int:
-    """x, after a fence that orders this thread's memory accesses before it against those after it,
-    as seen by every thread of the device (a no-op on the CPU, whose chunks run one after another)."""
-    ...
+@wp.kernel(enable_backward=False, module="unique")
+def add_partials(partial: wp.array3d(dtype=wp.vec3), chunks: int, x0: int, y0: int, fog: wp.array2d(dtype=wp.vec3)):
+    # the chunks of a chunked light, summed in a fixed order (the image does not depend on timing)
+    ty, tx = wp.tid()
+    C = wp.vec3(0.0)
+    for c in range(chunks):
+        C = C + partial[c, ty, tx]
+    fog[ty + y0, tx + x0] = fog[ty + y0, tx + x0] + C
 
 
 @wp.kernel(enable_backward=False, module="unique")
@@ -240,7 +238,7 @@ def _kernel_key(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool) -
 
 def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunked: bool = False):
     """``chunked``: the launch has a leading dimension that splits every pixel's planes into
-    chunks, each composited alone into ``partial`` and joined by the last to finish, for light footprints too
+    chunks, each composited alone into ``partial`` (see add_partials), for light footprints too
     small to fill a GPU with one thread per pixel."""
     key = _kernel_key(F, hg, stats, equi, chunked)
     if key in _RENDER_KERNELS:
@@ -291,8 +289,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
-                    partial: wp.array3d(dtype=wp.vec3), arrived: wp.array2d(dtype=int), chunks: int, width: int,
-                    rows: int):
+                    partial: wp.array3d(dtype=wp.vec3), chunks: int, width: int, rows: int):
         # a one-dimensional launch, split here in 32-bit arithmetic (a multi-dimensional wp.tid()
         # divides 64-bit indices: on a GPU a test and a branch around a called routine for each)
         i = wp.tid()
@@ -324,7 +321,9 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         iv = clip_interval(fr.clip5, v, iv[0], iv[1])
         s0 = iv[0]
         s1 = iv[1]
-        if s1 < s0:  # (so for all of the pixel's chunks: none counts itself in, none joins them)
+        if s1 < s0:
+            if wp.static(chunked):
+                partial[c, ty_, tx_] = wp.vec3(0.0)  # every chunk's sum is written: no clearing launch
             return
         s_surf = depth[py, px]
         dl = fr.dir_f + sx * fr.dir_x + sy * fr.dir_y
@@ -458,17 +457,6 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 wp.atomic_add(fog, py, px, C)
         elif wp.static(chunked):
             partial[c, ty_, tx_] = wp.vec3(0.0)
-        if wp.static(chunked):
-            # The last of the pixel's chunks to finish joins them, in chunk order (so the image does
-            # not depend on timing) and resets the pixel's count for the next frame. Each chunk's sum
-            # is made visible device-wide before it counts itself in; the sums are read with atomic
-            # adds of zero, which are done at the L2 cache, so no SM's stale L1 line is read.
-            if wp.atomic_add(arrived, ty_, tx_, memory_fence(1)) == chunks - 1:
-                S = wp.vec3(0.0)
-                for cc in range(memory_fence(chunks)):
-                    S = S + wp.atomic_add(partial, cc, ty_, tx_, wp.vec3(0.0))
-                arrived[ty_, tx_] = 0
-                wp.atomic_add(fog, py, px, S)
 
         # ---- the surface this pixel sees, if it lies in the light volume
         if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and owner:
@@ -710,7 +698,6 @@ class Renderer:
         self._keys = _Keys()
         self._no_counts = wp.zeros((1, 1), dtype=int, device=self.device)
         self._no_partial = wp.zeros((1, 1, 1), dtype=wp.vec3, device=self.device)
-        self._no_arrived = wp.zeros((1, 1), dtype=int, device=self.device)
         # On a GPU the frame buffers are kept and every launch is recorded once (wp.Launch) and
         # replayed while its inputs are the same objects: a light's host cost per frame is then a
         # key and a replay, not the packing of fifteen arguments (at 640x360 the host time of a
@@ -918,7 +905,7 @@ class Renderer:
     def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None,
                 before_place=None):
         """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds,
-        chunks, their partial sums' buffer, the count of chunks done per pixel),
+        chunks, their partial sums' buffer),
         or None where the light is not seen. Kept while the light, camera, medium and settings stay
         the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
@@ -951,11 +938,9 @@ class Renderer:
                 b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
                 bounds = wp.array(b.astype(np.float32), dtype=float, device=self.device)
                 x0, y0, x1, y1 = fp.rect
-                partial, arrived = self._no_partial, self._no_arrived
-                if chunks > 1:
-                    partial = wp.empty((chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=self.device)
-                    arrived = wp.zeros((y1 - y0, x1 - x0), dtype=int, device=self.device)  # reset by the kernel
-                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds, chunks, partial, arrived)
+                partial = (wp.empty((chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=self.device) if chunks > 1
+                           else self._no_partial)
+                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds, chunks, partial)
         return [self._setup_cache[k] for k in keys]
 
     # -- one frame -----------------------------------------------------------------------------
@@ -1019,7 +1004,7 @@ class Renderer:
         for i, (light, setup) in enumerate(zip(sc.lights, setups)):
             if setup is None:
                 continue
-            fp, ps, F, lp, fr, kernel, bounds, chunks, partial, arrived = setup
+            fp, ps, F, lp, fr, kernel, bounds, chunks, partial = setup
             # the counters are written only by the stats variant
             counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
             x0, y0, x1, y1 = fp.rect
@@ -1027,14 +1012,18 @@ class Renderer:
             # called within this iteration only (a band's launch, or a launch being recorded)
             def args(ox=x0, oy=y0, band=0):
                 return [view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
-                        partial, arrived, chunks, x1 - x0, y1 - y0]
+                        partial, chunks, x1 - x0, y1 - y0]
 
             dim = chunks * (y1 - y0) * (x1 - x0)
+            sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
             bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
                 ops.append(self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd))
+                if chunks > 1:
+                    ops.append(self._replay(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0), sums))
             elif chunks > 1:
                 wp.launch(kernel, dim=dim, inputs=args(), device=dev, block_dim=bd)
+                wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=sums(), device=dev)
             else:
                 self._launch_tiled(kernel, fp.rect, args, block_dim=bd, flat=True)
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,

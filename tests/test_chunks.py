@@ -35,9 +35,8 @@ def test_chunks_follow_the_footprint_on_a_gpu_only():
 
 def test_chunked_planes_replayed_over_frames():
     """The GPU's path: chunked planes with kept buffers and replayed launches (forced on a one-thread
-    CPU Renderer). The last chunk of a pixel to finish joins them and resets the pixel's count,
-    so every frame joins its own chunks: a frame whose light has changed holds nothing of the last
-    one's, and the counts are all zero between frames."""
+    CPU Renderer). The partial sums are cleared every frame, so a frame whose light has moved
+    holds nothing of the last one's."""
     sc = small(fv.load_scene(scene_path("stage_spot")), 96, 54)
     R = Renderer(sc, threads=1, plane_chunks=5)
     R.replay = True
@@ -49,8 +48,6 @@ def test_chunked_planes_replayed_over_frames():
         got, want = R.render(planes=48), ref.render(planes=48)
         assert np.abs(got.fog - want.fog).max() <= 2e-6 * want.fog.max()
         assert np.array_equal(got.surface, want.surface)
-        for setup in R._setup_cache.values():
-            assert setup[7] == 5 and not setup[9].numpy().any()
 
 
 def test_repeated_frame_sees_a_light_changed_in_place():
