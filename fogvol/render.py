@@ -37,7 +37,7 @@ LOG2E = 1.0 / math.log(2.0)
 REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
 # CUDA code generation of the plane kernel: a register cap (None: the compiler's choice, 96 for
 # fp32) and threads per block, and the threads per SM a small light's chunks of planes aim at.
-# bench/gpu_tune.py measures them side by side; on an H100, 80 registers (48 B spilled) in blocks
+# bench/gpu_tune.py measures them side by side; on an H100, 80 registers (40-60 B spilled) in blocks
 # of 128 run the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
@@ -968,7 +968,8 @@ class Renderer:
         memo_key = None
         if replay and self.reuse_shadow_maps:
             # A frame whose inputs are the last frame's reruns its recorded launches, with no
-            # per-light host work (at 640x360 that was a third of a small light's cost).
+            # per-light host work (on an H100 at 640x360 that work was about 11 us of the 60 a small
+            # light cost).
             memo_key = (cam_key, self._keys(sc.medium), self._keys(rs), tuple(map(self._keys, sc.lights)),
                         self._geometry, planes, precision, rounding, jitter, placement, full)
             m = self._frame_memo

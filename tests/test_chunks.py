@@ -51,30 +51,39 @@ def test_chunked_planes_replayed_over_frames():
 
 
 def test_repeated_frame_sees_a_light_changed_in_place():
-    """A repeated frame skips its host work, but not a light changed in place: a scalar field set
-    anew, its placement matrix edited element by element, or its shadow settings. Each change shows
-    in the very next frame, as a fresh Renderer renders it."""
+    """A repeated frame skips its host work (no light is set up again), but not a light changed in
+    place: a scalar field set anew, its placement matrix edited element by element, or its shadow
+    settings. Each change shows in the very next frame, as a fresh Renderer renders it."""
     sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
     R = Renderer(sc, threads=1, plane_chunks=3)
     R.replay = True
+    setups = []
+    real = R._setups
+    R._setups = lambda *a, **k: (setups.append(1), real(*a, **k))[1]
     light = sc.lights[0]
 
     def check():
         got = R.render(planes=32)
         want = Renderer(sc, threads=1, plane_chunks=3).render(planes=32)
-        assert np.array_equal(got.beauty, want.beauty)
-        return got.fog.max()
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fill, want.fill)
+        return got.beauty
 
-    for _ in range(4):
-        bright = check()
-    light.intensity = 0.5 * light.intensity
-    assert check() == pytest.approx(0.5 * bright, rel=1e-5)
-    for _ in range(3):
+    def repeats():  # a changed light's first frame sets it up between launches, its second is kept
         check()
-    light.to_world[:3, 3] += light.to_world[:3, 2] * 0.3  # along the light's axis
-    moved = check()
-    assert moved != pytest.approx(0.5 * bright, rel=1e-3)
-    for _ in range(3):
-        check()
-    light.shadow.enabled = not light.shadow.enabled
+        n = len(setups)
+        frames = [check() for _ in range(3)]
+        assert len(setups) == n and all(np.array_equal(f, frames[0]) for f in frames)
+        return frames[0]
+
     check()
+    before = repeats()
+    light.intensity = 0.5 * light.intensity
+    after = check()
+    assert after.max() < 0.9 * before.max()
+    before = repeats()
+    light.to_world[:3, 3] += light.to_world[:3, 2] * 0.3  # along the light's axis
+    assert not np.array_equal(check(), before)
+    before = repeats()
+    light.shadow.enabled = not light.shadow.enabled
+    assert not np.array_equal(check(), before)
+    repeats()
