@@ -312,6 +312,9 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
         v = wp.vec3(sx, sy, -1.0)
         lr = wp.length(v)
+        # read before the clipping that may end the thread, so that the load's latency overlaps
+        # the clip planes' arithmetic instead of following it (a GPU issues in order)
+        s_surf = depth[py, px]
         iv = wp.vec2(view.near, view.far)
         iv = clip_interval(fr.clip0, v, iv[0], iv[1])
         iv = clip_interval(fr.clip1, v, iv[0], iv[1])
@@ -325,7 +328,6 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             if wp.static(chunked):
                 partial[c, ty_, tx_] = wp.vec3(0.0)  # every chunk's sum is written: no clearing launch
             return
-        s_surf = depth[py, px]
         dl = fr.dir_f + sx * fr.dir_x + sy * fr.dir_y
         dir_u = dl / lr
 
