@@ -904,17 +904,17 @@ class Renderer:
             out.append((fp, PL.place_planes(fp, planes, float(far[i]), kind, focus)))
         return out
 
-    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, cam_key=None,
+    def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, keys,
                 before_place=None):
         """Per light: (footprint, planes, features, LightParams, LightFrame, kernel, plane bounds,
         chunks, their partial sums' buffer),
         or None where the light is not seen. Kept while the light, camera, medium and settings stay
-        the same, so a repeated frame spends its host time on launches only."""
+        the same, so a repeated frame spends its host time on launches only. ``keys``: the frame's
+        (camera, medium, lights) keys (Renderer._keys)."""
         sc = self.scene
-        cam_key = self._keys(sc.camera) if cam_key is None else cam_key
-        base = (cam_key, self._keys(sc.medium), self._geometry, planes, precision, rounding, jitter, placement, stats,
-                full)
-        keys = [(self._keys(light),) + base for light in sc.lights]
+        cam_key, medium_key, light_keys = keys
+        base = (cam_key, medium_key, self._geometry, planes, precision, rounding, jitter, placement, stats, full)
+        keys = [(lk,) + base for lk in light_keys]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
             self._setup_cache.clear()
         missing = [i for i, k in enumerate(keys) if k not in self._setup_cache]
@@ -964,20 +964,19 @@ class Renderer:
         cam = sc.camera
         W, H = cam.width, cam.height
         dev = self.device
-        cam_key = self._keys(cam)
-        view = self._view(cam_key)
+        keys = (self._keys(cam), self._keys(sc.medium), tuple(map(self._keys, sc.lights)))
+        view = self._view(keys[0])
         replay = self.replay and self._pool is None and not stats
         memo_key = None
         if replay and self.reuse_shadow_maps:
             # A frame whose inputs are the last frame's reruns its recorded launches, with no
             # per-light host work (on an H100 at 640x360 that work was about 11 us of the 60 a small
             # light cost).
-            memo_key = (cam_key, self._keys(sc.medium), self._keys(rs), tuple(map(self._keys, sc.lights)),
-                        self._geometry, planes, precision, rounding, jitter, placement, full)
+            memo_key = (keys, self._keys(rs), self._geometry, planes, precision, rounding, jitter, placement, full)
             m = self._frame_memo
             if m is not None and m[0] == memo_key and m[1] is self._buffers:
                 _run_ops(m[2])
-                return self._result(t0, m[1], to_host, planes, precision, [_copied(st) for st in m[3]])
+                return self._result(t0, _layers(m[1]), to_host, planes, precision, [_copied(st) for st in m[3]])
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
         if replay:
             b = self._frame_buffers(W, H)
@@ -1002,7 +1001,7 @@ class Renderer:
             ops.clear()
             memo_key = None  # the ops are no longer the whole frame's
 
-        setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, cam_key,
+        setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, keys,
                               before_place=flush if replay else None)
         for i, (light, setup) in enumerate(zip(sc.lights, setups)):
             if setup is None:
@@ -1048,28 +1047,28 @@ class Renderer:
             _run_ops(ops)
             # kept with the ops: the setups (their arrays live while the ops may be run)
             self._frame_memo = None if memo_key is None else (memo_key, b, ops, light_stats, setups)
-            return self._result(t0, b, to_host, planes, precision, light_stats)
+            return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
         self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
             view, ox, oy, bg, sigma_t, fog, surf, depth, beauty])
-        if to_host:
-            arrays = [a.numpy() for a in (beauty, fog, surf, depth, fill, shaded)]
-        else:
-            wp.synchronize_device(dev)
-            arrays = [beauty, fog, surf, depth, fill, shaded]
-        return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
-                            lights=light_stats)
+        return self._result(t0, (beauty, fog, surf, depth, fill, shaded), to_host, planes, precision, light_stats,
+                            kept=False)
 
-    def _result(self, t0, b: dict, to_host: bool, planes: int, precision: str, light_stats) -> RenderResult:
-        """The result of a frame rendered into the kept buffers ``b``."""
-        layers = (b["beauty"], b["fog"], b["surf"], b["depth"], b["fill"], b["shaded"])
+    def _result(self, t0, layers: tuple, to_host: bool, planes: int, precision: str, light_stats,
+                kept: bool = True) -> RenderResult:
+        """The frame's result from its layers (beauty, fog, surface, depth, fill, shaded); ``kept``:
+        they are the Renderer's own buffers, which its next frame overwrites."""
         if to_host:
-            # a CPU array's numpy() is a view: the kept buffers are copied out
-            arrays = [a.numpy().copy() if self.device.is_cpu else a.numpy() for a in layers]
+            # a CPU array's numpy() is a view: kept buffers are copied out
+            arrays = [a.numpy().copy() if kept and self.device.is_cpu else a.numpy() for a in layers]
         else:
             wp.synchronize_device(self.device)
             arrays = list(layers)
         return RenderResult(*arrays, seconds=time.perf_counter() - t0, planes=planes, precision=precision,
                             lights=light_stats)
+
+
+def _layers(b: dict) -> tuple:
+    return b["beauty"], b["fog"], b["surf"], b["depth"], b["fill"], b["shaded"]
 
 
 def _copied(st: LightStats) -> LightStats:
