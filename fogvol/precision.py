@@ -223,14 +223,17 @@ def warp_rounder(precision: str, mode: str = "nearest"):
 def exp2(x: float) -> float: ...
 
 
-# fp32 on a GPU: the hardware's reciprocal, reciprocal square root and log2 (one MUFU
-# instruction each, within 2 ulp, as a pixel shader's rcp, rsq and log are approximate) instead
-# of the IEEE-rounded division and square root, whose refinement and slow-path branches were a
-# third of a spot light's plane loop (bench/sass.py). The CPU keeps the exact operations.
+# fp32 on a GPU: the hardware's reciprocal, reciprocal square root, log2 and exp2 (one MUFU
+# instruction each, within 2 ulp, as a pixel shader's rcp, rsq, log and exp are approximate)
+# instead of the IEEE-rounded division and square root, whose refinement and slow-path branches
+# were a third of a spot light's plane loop (bench/sass.py). Flushing subnormals (.ftz), as a
+# pixel shader does, drops the range scaling that ptxas otherwise wraps around each MUFU (five to
+# seven instructions); the light model's operands are kept at or above 2^-60 (LIMITS), so no
+# result changes but those that are subnormal. The CPU keeps the exact operations.
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
-asm("rcp.approx.f32 %0, %1;" : "=f"(r) : "f"(x));
+asm("rcp.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
 return r;
 #else
 return 1.0f / x;
@@ -242,7 +245,7 @@ def rcp_hw(x: float) -> float: ...
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
-asm("rsqrt.approx.f32 %0, %1;" : "=f"(r) : "f"(x));
+asm("rsqrt.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
 return r;
 #else
 return 1.0f / ::sqrtf(x);
@@ -254,13 +257,25 @@ def rsq_hw(x: float) -> float: ...
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
-asm("lg2.approx.f32 %0, %1;" : "=f"(r) : "f"(x));
+asm("lg2.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
 return r;
 #else
 return ::log2f(x);
 #endif
 """)
 def lg2_hw(x: float) -> float: ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+float r;
+asm("ex2.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
+return r;
+#else
+return ::exp2f(x);
+#endif
+""")
+def ex2_hw(x: float) -> float: ...
 
 
 HARDWARE_FP32 = True  # False: fp32 uses the IEEE operations on a GPU too (kernels built after the change)
@@ -316,6 +331,8 @@ class ShaderOps:
 
         @wp.func(inline=True)
         def ex2(a: float):
+            if wp.static(hw):
+                return ex2_hw(a)
             return R(exp2(a))
 
         @wp.func(inline=True)

@@ -30,6 +30,7 @@ from .light import Uberlight
 from .precision import codegen_key, round_to, shader_ops
 from .scene import Scene
 from .shadow import build_shadow_map
+from .textures import fetch
 from .uberlight import (LIMITS, LightParams, features_of, light_constants, light_function, to_params,
                         Features)
 
@@ -109,7 +110,8 @@ def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
     hi = n
     while lo < hi:
         mid = (lo + hi) // 2
-        if bounds[mid] + j * (bounds[mid + 1] - bounds[mid]) < x:
+        b0 = fetch(bounds, mid)
+        if b0 + j * (fetch(bounds, mid + 1) - b0) < x:
             lo = mid + 1
         else:
             hi = mid
@@ -123,7 +125,8 @@ def slab_start(bounds: wp.array(dtype=float), k: int, j: float):
     # off-centre samples would make the rule first order in the plane spacing, an error
     # ~ (1/2 - j) sigma_t ds that does not average out.) bounds carries one extrapolated entry
     # past the last plane; j = 1/2 gives bounds[k] exactly.
-    return wp.max(bounds[k] + (j - 0.5) * (bounds[k + 1] - bounds[k]), 0.0)
+    b0 = fetch(bounds, k)
+    return wp.max(b0 + (j - 0.5) * (fetch(bounds, k + 1) - b0), 0.0)
 
 
 @wp.func(inline=True)
@@ -352,10 +355,12 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 # estimate's rounding against the actual sample depths
                 k_hi = wp.clamp(int(wp.floor((s_surf - fr.start) * inv - j)), -1, k_ras)
                 if k_hi + 1 <= k_ras:
-                    if bounds[k_hi + 1] + j * (bounds[k_hi + 2] - bounds[k_hi + 1]) < s_surf:
+                    b1 = fetch(bounds, k_hi + 1)
+                    if b1 + j * (fetch(bounds, k_hi + 2) - b1) < s_surf:
                         k_hi = k_hi + 1
                 if k_hi >= 0:
-                    if bounds[k_hi] + j * (bounds[k_hi + 1] - bounds[k_hi]) >= s_surf:
+                    b0 = fetch(bounds, k_hi)
+                    if b0 + j * (fetch(bounds, k_hi + 1) - b0) >= s_surf:
                         k_hi = k_hi - 1
         if fr.fog == 0:  # a surfaces-only light: no planes
             k_ras = k_lo - 1
@@ -446,7 +451,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     elif k == k_lo:
                         T = T_last
                         w = w_last
-                s = bounds[k] + j * (bounds[k + 1] - bounds[k])
+                bk = fetch(bounds, k)
+                s = bk + j * (fetch(bounds, k + 1) - bk)
                 P = fr.origin + s * dl
                 E = light(P, lp)
                 C = C * T

@@ -16,20 +16,52 @@ import warp as wp
 from .errors import FieldError
 
 NOISE_PERIOD = 16  # lattice cells per tile of the noise texture
-NOISE_TEXELS = 256  # texels per tile side
+NOISE_TEXELS = 256  # texels per tile side (a power of two: sampled with wrap 2)
 NOISE_SEED = 2003  # the seed talk's year: the texture is the same on every run and machine
 
 _COORD_LIMIT = wp.constant(1.0e6)  # keeps float -> int conversion defined for wild coordinates
 
 
+# A texel by its row and column, which the caller keeps in range (clamped or wrapped): Warp's own
+# indexing also accepts negative indices (a test and an add per dimension) and forms the offset in
+# 64-bit products of sign-extended ints, about twelve GPU instructions per 2-D fetch; a 32-bit
+# unsigned byte offset takes three (every array here is far below 4 GiB). The plane kernels fetch
+# up to twelve texels and two plane bounds per fragment.
+_FETCH_2D = """
+const unsigned off = (unsigned)j * (unsigned)a.strides[0] + (unsigned)i * (unsigned)a.strides[1];
+return *reinterpret_cast<decltype(a.data)>(reinterpret_cast<char*>(a.data) + off);
+"""
+_FETCH_1D = """
+return *reinterpret_cast<decltype(a.data)>(reinterpret_cast<char*>(a.data) + (unsigned)i * (unsigned)a.strides[0]);
+"""
+
+
+@wp.func_native(_FETCH_2D)
+def fetch(a: wp.array2d(dtype=float), j: int, i: int) -> float: ...
+
+
+@wp.func_native(_FETCH_2D)
+def fetch(a: wp.array2d(dtype=wp.vec3), j: int, i: int) -> wp.vec3: ...  # noqa: F811 (an overload)
+
+
+@wp.func_native(_FETCH_1D)
+def fetch(a: wp.array(dtype=float), i: int) -> float: ...  # noqa: F811
+
+
 @wp.func(inline=True)
 def texel_pair(i: int, n: int, wrap: int):
-    # the indices of texels i and i + 1: wrapped (one integer remainder for both, which on a GPU
-    # is a long instruction sequence) or clamped to the edge
+    # the indices of texels i and i + 1: clamped to the edge (wrap 0) or wrapped, by one integer
+    # remainder for both (wrap 1: a long sequence on a GPU, a division on a CPU) or, for a size
+    # that is a power of two, by a mask (wrap 2), which is the remainder of a negative i too. A
+    # caller's literal wrap leaves only its own case in the inlined code.
     if wrap != 0:
-        r = i % n
-        if r < 0:
-            r = r + n
+        r = int(0)
+        if wrap == 2:
+            r = i & (n - 1)
+        else:
+            r = i % n
+            if r < 0:
+                r = r + n
         r1 = r + 1
         if r1 == n:
             r1 = 0
@@ -58,8 +90,12 @@ def sample_bilinear(tex: wp.array2d(dtype=Any), u: float, v: float, wrap: int):
     i1 = ii[1]
     j0 = jj[0]
     j1 = jj[1]
-    top = tex[j0, i0] + fx * (tex[j0, i1] - tex[j0, i0])
-    bot = tex[j1, i0] + fx * (tex[j1, i1] - tex[j1, i0])
+    t00 = fetch(tex, j0, i0)
+    t10 = fetch(tex, j0, i1)
+    t01 = fetch(tex, j1, i0)
+    t11 = fetch(tex, j1, i1)
+    top = t00 + fx * (t10 - t00)
+    bot = t01 + fx * (t11 - t01)
     return top + fy * (bot - top)
 
 

@@ -35,7 +35,7 @@ import warp as wp
 
 from .light import Uberlight
 from .precision import codegen_key, round_to, shader_ops
-from .textures import NOISE_PERIOD, load_cookie, noise_texture, sample_bilinear
+from .textures import NOISE_PERIOD, fetch, load_cookie, noise_texture, sample_bilinear
 
 MAX_BLOCKERS = 8  # blockers a light may carry (the full kernel loops over a runtime count)
 SQUARE_ROUNDNESS = 1e-6  # below this the classic square-case formula is used
@@ -276,6 +276,14 @@ class LightConstants:
     features: Features
 
 
+def _wrap_mode(light: Uberlight) -> int:
+    """sample_bilinear's wrap for the cookie: 0 clamp, 1 wrap, 2 wrap by a mask (power-of-two sizes)."""
+    if light.cookiewrap != "wrap":
+        return 0
+    h, w = _cookie_texture(light).shape[:2] if light.cookie is not None else (1, 1)
+    return 2 if (h & (h - 1)) == 0 and (w & (w - 1)) == 0 else 1
+
+
 def light_constants(light: Uberlight, features: Features, shadow_map=None) -> LightConstants:
     lim = LIMITS[features.precision]
     big = lim["big"]
@@ -313,7 +321,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         noise_scale=scale,
         noise_offset=(scale * off[0], scale * off[1]),
         sm_res=shadow_map.resolution if shadow_map is not None else 1,
-        cookie_wrap=int(light.cookiewrap == "wrap"),
+        cookie_wrap=_wrap_mode(light),
         clip_k=clip_bounds(expo),
     )
     res = float(interp["sm_res"])
@@ -412,7 +420,6 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     p.shadow_on = int(lc.interp["sm_res"] > 1)
     p.shadow_nearest = int(light.shadow.filter == "nearest")
     p.nblockers = len(lc.blockers)
-    p.cookie_wrap = int(light.cookiewrap == "wrap")
     p.shadow_black = int(max(light.shadowcolor) == 0.0)
     for k, v in shader_constants(lc).items():
         setattr(p, k, _wp_value(v))
@@ -528,7 +535,7 @@ def light_function(F: Features):
             rows = 6 * n
             vv = mul(add(v, float(face)), lp.sm_six)
         j = wp.clamp(int(wp.floor(wp.clamp(vv, -1.0, 2.0) * float(rows))), 0, rows - 1)
-        st = R(lp.shadow[j, i])
+        st = R(fetch(lp.shadow, j, i))
         return cmp(sub(st, dref), 1.0, 0.0)
 
     @wp.func(inline=True)
@@ -538,7 +545,7 @@ def light_function(F: Features):
         row = wp.clamp(j, 0, n - 1)
         if face >= 0:
             row = row + face * n
-        return cmp(sub(lp.shadow[row, wp.clamp(i, 0, n - 1)], dref), 1.0, 0.0)
+        return cmp(sub(fetch(lp.shadow, row, wp.clamp(i, 0, n - 1)), dref), 1.0, 0.0)
 
     @wp.func(inline=True)
     def shadow_pcf(lp: LightParams, face: int, X: float, Y: float, dref: float, omni: int, nearest: int):
@@ -787,7 +794,7 @@ def light_function(F: Features):
         if wp.static(full or F.noise):
             nu = P[0] * lp.noise_scale + lp.noise_offset[0]
             nv = P[1] * lp.noise_scale + lp.noise_offset[1]
-            nval = R(sample_bilinear(lp.noise, nu, nv, 1))
+            nval = R(sample_bilinear(lp.noise, nu, nv, 2))
             nf = smooth(sat(mad(nval, lp.noise_mad[0], lp.noise_mad[1])))
             if wp.static(full):
                 nf = wp.where(lp.noise_on != 0, nf, 1.0)

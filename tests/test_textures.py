@@ -45,13 +45,20 @@ def test_cookie_from_png_and_exr(tmp_path):
     assert "cookie" in str(info.value)
 
 
-def test_cookie_wrap_and_clamp_in_the_shader():
-    # the slide is not sheared with the beam, so a sheared beam reads it beyond [0, 1]
-    slide = np.zeros((1, 4, 3), np.float32)
-    slide[0, 1] = 1.0  # texel 1 covers s in [0.25, 0.5]
+@pytest.mark.parametrize("width, mode", [(4, 2), (6, 1)])
+def test_cookie_wrap_and_clamp_in_the_shader(width, mode):
+    # the slide is not sheared with the beam, so a sheared beam reads it beyond [0, 1]; a slide
+    # whose sizes are powers of two wraps by a mask (mode 2), any other by a remainder (mode 1)
+    from fogvol.uberlight import features_of, light_constants
+
+    slide = np.zeros((1, width, 3), np.float32)
+    # s = 0.375 is texel coordinate 1.0 (4 wide: texel 1's centre) or 1.75 (6 wide: texels 1 and 2)
+    slide[0, 1:3 if width == 6 else 2] = 1.0
     kw = dict(cookie=slide, width=1.0, height=1.0, wedge=0.0, hedge=0.0, roundness=0.0, cuton=0.0, shearx=1.5)
     P = [[1.75, 0.0, 1.0]]  # Q.x = 0.25 (inside the beam), s = 0.5 + 0.5 * 1.75 = 1.375
-    assert evaluate(fv.Uberlight(cookiewrap="wrap", **kw), P)[0, 0] == pytest.approx(1.0)  # s -> 0.375
+    wrapped = fv.Uberlight(cookiewrap="wrap", **kw)
+    assert light_constants(wrapped, features_of(wrapped)).interp["cookie_wrap"] == mode
+    assert evaluate(wrapped, P)[0, 0] == pytest.approx(1.0)  # s -> 0.375
     assert evaluate(fv.Uberlight(cookiewrap="clamp", **kw), P)[0, 0] == 0.0  # the last texel
 
 
@@ -82,10 +89,11 @@ aim = [0.5, 0.0, 0.0]
     assert "light[0].cookie = 'nope.png'" in str(info.value)
 
 
-@pytest.mark.parametrize("wrap", [1, 0])
-def test_warp_bilinear_matches_numpy_twin_off_the_texture(wrap):
+@pytest.mark.parametrize("wrap, shape", [(1, (5, 7)), (0, (5, 7)), (2, (4, 8)), (1, (4, 8))])
+def test_warp_bilinear_matches_numpy_twin_off_the_texture(wrap, shape):
     # texel pairs across the edges: wrapped (one remainder for both texels, negative indices
-    # included) and clamped, against the float64 twin, on a non-square odd-sized texture
+    # included; or a mask, for power-of-two sizes) and clamped, against the float64 twin, on
+    # non-square textures
     import warp as wp
     from fogvol.textures import sample_bilinear
 
@@ -95,9 +103,10 @@ def test_warp_bilinear_matches_numpy_twin_off_the_texture(wrap):
         out[i] = sample_bilinear(tex, uv[i][0], uv[i][1], wrap)
 
     rng = np.random.default_rng(7)
-    tex = rng.uniform(0.0, 1.0, (5, 7)).astype(np.float32)
+    tex = rng.uniform(0.0, 1.0, shape).astype(np.float32)
     uv = np.concatenate([rng.uniform(-3.0, 4.0, (4000, 2)),
-                         np.stack(np.meshgrid(np.arange(-8, 9) / 7.0 + 0.5 / 7.0, np.arange(-6, 7) / 5.0), -1).reshape(-1, 2)])
+                         np.stack(np.meshgrid(np.arange(-8, 9) / shape[1] + 0.5 / shape[1], np.arange(-6, 7) / shape[0]),
+                                  -1).reshape(-1, 2)])
     uv = uv.astype(np.float32)
     out = wp.empty(len(uv), dtype=float)
     wp.launch(lookups, dim=len(uv), inputs=[wp.array(tex), wp.array(uv, dtype=wp.vec2), wrap, out])
