@@ -38,6 +38,7 @@ SETTINGS = {
     "ieee": (False, 80, 128, 2048),
     "regs96-block256": (True, None, 256, 2048),
     "regs72": (True, 72, 128, 2048),
+    "regs64": (True, 64, 128, 2048),
     "chunks4096": (True, 80, 128, 4096),
     "chunks1024": (True, 80, 128, 1024),
 }

@@ -1,0 +1,28 @@
+#!/bin/sh
+# A session's GPU measurements in one call on the GPU machine (after ../shared/GPU.md's staging):
+#   sh bench/gpu_all.sh tune [BASE]   launch settings (gpu_tune.py) here, and the default one of the
+#                                     tree BASE (a `git archive` of an earlier commit), side by side
+#   sh bench/gpu_all.sh perf          perf.py's tables, then its sweep
+# Results go to $OUT (the device tool's folder), else out/gpu.
+set -e
+OUT=${OUT:-out/gpu}
+mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
+nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm,temperature.gpu --format=csv,noheader || true
+case "$1" in
+tune)
+    if [ -n "$2" ]; then
+        rm -rf "$2/bench" "$2/scenes" && cp -r bench scenes "$2/"
+        (cd "$2" && python3 bench/gpu_tune.py --device cuda:0 --settings default --json "$OUT/tune_base.json")
+    fi
+    python3 bench/gpu_tune.py --device cuda:0 --settings "${SETTINGS:-default,regs72,regs64}" --json "$OUT/tune.json"
+    ;;
+perf)
+    python3 bench/perf.py --device cuda:0 --json "$OUT/perf_h100.json"
+    python3 bench/perf.py --device cuda:0 --sweep --json "$OUT/sweep_h100.json"
+    ;;
+*)
+    echo "usage: sh bench/gpu_all.sh tune [BASE] | perf" >&2
+    exit 2
+    ;;
+esac
