@@ -379,10 +379,21 @@ def _cookie_texture(light: Uberlight) -> np.ndarray:
 
 
 def _rounded_values(values: dict, precision: str, rounding: str) -> dict:
-    out = {}
-    for k, v in values.items():
-        r = round_to(np.asarray(v, dtype=np.float64), precision, rounding)
-        out[k] = tuple(float(x) for x in np.atleast_1d(r)) if np.ndim(v) else float(r)
+    # one rounding call for all of them: a moving light packs its constants every frame
+    flat, sizes = [], []
+    for v in values.values():
+        if isinstance(v, (tuple, list)) or (isinstance(v, np.ndarray) and v.ndim):
+            t = np.ravel(v).tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+            flat += t
+            sizes.append(len(t))
+        else:
+            flat.append(v)
+            sizes.append(0)
+    r = round_to(np.array(flat, dtype=np.float64), precision, rounding).tolist()
+    out, i = {}, 0
+    for k, n in zip(values, sizes):
+        out[k] = tuple(r[i:i + n]) if n else r[i]
+        i += max(n, 1)
     return out
 
 
@@ -423,11 +434,12 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     p.shadow_black = int(max(light.shadowcolor) == 0.0)
     for k, v in shader_constants(lc).items():
         setattr(p, k, _wp_value(v))
+    interp = {k: v for k, v in lc.interp.items() if not isinstance(v, int)}
     for k, v in lc.interp.items():
         if isinstance(v, int):
             setattr(p, k, v)
-        else:
-            setattr(p, k, _wp_value(tuple(float(x) for x in np.float32(v)) if np.ndim(v) else float(np.float32(v))))
+    for k, v in _rounded_values(interp, "fp32", "nearest").items():  # the interpolators: fp32
+        setattr(p, k, _wp_value(v))
     tex = lc.textures
     p.cookie = _upload(tex["cookie"], wp.vec3, device, cache)
     p.noise = _upload(tex["noise"], float, device, cache)
@@ -452,9 +464,17 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
         bp.clip_k = wp.vec2(*b["clip_k"])
         bp.rounded = b["rounded"]
         blk.append(bp)
-    if not blk:
-        blk = [BlockerParams()]
-    p.blockers = wp.array(blk, dtype=BlockerParams, device=device)
+    if blk:
+        p.blockers = wp.array(blk, dtype=BlockerParams, device=device)
+    else:  # the kernels read no element of it: one kept array (an array of structs is slow to make)
+        key = ("no blockers", str(device))
+        if cache is None or key not in cache:
+            none = wp.array([BlockerParams()], dtype=BlockerParams, device=device)
+            if cache is None:
+                p.blockers = none
+                return p
+            cache[key] = none
+        p.blockers = cache[key]
     return p
 
 
