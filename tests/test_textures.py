@@ -112,3 +112,27 @@ def test_warp_bilinear_matches_numpy_twin_off_the_texture(wrap, shape):
     wp.launch(lookups, dim=len(uv), inputs=[wp.array(tex), wp.array(uv, dtype=wp.vec2), wrap, out])
     want = bilinear_numpy(tex, uv[:, 0].astype(np.float64), uv[:, 1].astype(np.float64), bool(wrap))
     np.testing.assert_allclose(out.numpy(), want, rtol=0, atol=2e-6)
+
+
+def test_fetch_follows_the_array_strides():
+    # fetch forms its own byte offset from the array's strides: on a sliced (non-contiguous) 2-D
+    # array and a strided 1-D one it must read the elements numpy's indexing reads
+    import warp as wp
+    from fogvol.textures import fetch
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def read(a: wp.array2d(dtype=float), b: wp.array(dtype=float), out: wp.array2d(dtype=float),
+             out1: wp.array(dtype=float)):
+        j, i = wp.tid()
+        out[j, i] = fetch(a, j, i)
+        if j == 0:
+            out1[i] = fetch(b, i)
+
+    base = np.arange(7 * 9, dtype=np.float32).reshape(7, 9)
+    a = wp.array(base)[1:6, 2:8]
+    b = wp.array(base.ravel())[3::4]
+    out = wp.empty((5, 6), dtype=float)
+    out1 = wp.empty(6, dtype=float)
+    wp.launch(read, dim=(5, 6), inputs=[a, b, out, out1])
+    np.testing.assert_array_equal(out.numpy(), base[1:6, 2:8])
+    np.testing.assert_array_equal(out1.numpy(), base.ravel()[3::4][:6])
