@@ -468,13 +468,12 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
         p.blockers = wp.array(blk, dtype=BlockerParams, device=device)
     else:  # the kernels read no element of it: one kept array (an array of structs is slow to make)
         key = ("no blockers", str(device))
-        if cache is None or key not in cache:
+        none = cache.get(key) if cache is not None else None
+        if none is None:
             none = wp.array([BlockerParams()], dtype=BlockerParams, device=device)
-            if cache is None:
-                p.blockers = none
-                return p
-            cache[key] = none
-        p.blockers = cache[key]
+            if cache is not None:
+                cache[key] = none
+        p.blockers = none
     return p
 
 
