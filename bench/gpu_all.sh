@@ -12,6 +12,11 @@ nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm,temperature.gpu --format=csv
 case "$1" in
 tune)
     if [ -n "$2" ]; then
+        # BASE gets this tree's bench/ and scenes/ (its own fogvol/ is what is timed)
+        if [ ! -d "$2/fogvol" ] || [ "$(cd "$2" && pwd)" = "$(pwd)" ]; then
+            echo "gpu_all.sh: BASE must be another tree holding fogvol/ (git archive COMMIT fogvol)" >&2
+            exit 2
+        fi
         rm -rf "$2/bench" "$2/scenes" && cp -r bench scenes "$2/"
         (cd "$2" && python3 bench/gpu_tune.py --device cuda:0 --settings default --json "$OUT/tune_base.json")
     fi
