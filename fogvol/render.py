@@ -213,11 +213,24 @@ def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, f
 
 @wp.kernel(enable_backward=False, module="unique")
 def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float, fog: wp.array2d(dtype=wp.vec3),
-              surf: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float), beauty: wp.array2d(dtype=wp.vec3)):
+              surf: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float), beauty: wp.array2d(dtype=wp.vec3),
+              partial: wp.array3d(dtype=wp.vec3), chunks: int, rect: wp.vec4i):
+    # ``partial``: the chunks of the frame's last light when it is chunked (else chunks = 0), summed
+    # here as add_partials would sum them, which saves that light a launch (a small light's cost
+    # on a GPU is mostly fixed); rect = (x0, y0, width, height) of its footprint
     ty_, tx_ = wp.tid()
     px = tx_ + x0
     py = ty_ + y0
-    c = fog[py, px] + surf[py, px]
+    f = fog[py, px]
+    qx = px - rect[0]
+    qy = py - rect[1]
+    if chunks > 0 and qx >= 0 and qy >= 0 and qx < rect[2] and qy < rect[3]:
+        C = wp.vec3(0.0)
+        for k in range(chunks):
+            C = C + partial[k, qy, qx]
+        f = f + C
+        fog[py, px] = f
+    c = f + surf[py, px]
     if depth[py, px] >= view.far:  # the background lies beyond the far plane, seen through the fog
         sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
         sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
@@ -1009,6 +1022,9 @@ class Renderer:
 
         setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, keys,
                               before_place=flush if replay else None)
+        # the last light's chunks are summed by the composite launch (the fog's sums keep their order)
+        last = next((s for s in reversed(setups) if s is not None), None)
+        folded = last if last is not None and last[7] > 1 else None
         for i, (light, setup) in enumerate(zip(sc.lights, setups)):
             if setup is None:
                 continue
@@ -1027,11 +1043,12 @@ class Renderer:
             bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
                 ops.append(self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd))
-                if chunks > 1:
+                if chunks > 1 and setup is not folded:
                     ops.append(self._replay(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0), sums))
             elif chunks > 1:
                 wp.launch(kernel, dim=dim, inputs=args(), device=dev, block_dim=bd)
-                wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=sums(), device=dev)
+                if setup is not folded:
+                    wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=sums(), device=dev)
             else:
                 self._launch_tiled(kernel, fp.rect, args, block_dim=bd, flat=True)
             st = LightStats(features=F.describe(), planes=planes, placement=ps.kind, plane_bounds=ps.bounds,
@@ -1047,15 +1064,19 @@ class Renderer:
                 st.fragments_shaded = int(st.per_plane_shaded.sum())
         bg = wp.vec3(*rs.background)
         sigma_t = float(sc.medium.sigma_t)
+        fold = [self._no_partial, 0, wp.vec4i(0)]
+        if folded is not None:
+            fx0, fy0, fx1, fy1 = folded[0].rect
+            fold = [folded[8], folded[7], wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
         if replay:
-            ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b), composite, (H, W),
-                                    lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty]))
+            ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b, folded), composite, (H, W),
+                                    lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty] + fold))
             _run_ops(ops)
             # kept with the ops: the setups (their arrays live while the ops may be run)
             self._frame_memo = None if memo_key is None else (memo_key, b, ops, light_stats, setups)
             return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
         self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
-            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty])
+            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty] + fold)
         return self._result(t0, (beauty, fog, surf, depth, fill, shaded), to_host, planes, precision, light_stats,
                             kept=False)
 
