@@ -1022,9 +1022,11 @@ class Renderer:
 
         setups = self._setups(depth, planes, precision, rounding, jitter, placement, stats, full, keys,
                               before_place=flush if replay else None)
-        # the last light's chunks are summed by the composite launch (the fog's sums keep their order)
-        last = next((s for s in reversed(setups) if s is not None), None)
-        folded = last if last is not None and last[7] > 1 else None
+        # the last light's chunks are summed by the composite launch (the fog's sums keep their order);
+        # by index: two equal lights share one setup, and its partial sums buffer
+        seen = [i for i, s in enumerate(setups) if s is not None]
+        last = seen[-1] if seen and setups[seen[-1]][7] > 1 else None
+        folded = setups[last] if last is not None else None
         for i, (light, setup) in enumerate(zip(sc.lights, setups)):
             if setup is None:
                 continue
@@ -1043,11 +1045,11 @@ class Renderer:
             bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
                 ops.append(self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd))
-                if chunks > 1 and setup is not folded:
+                if chunks > 1 and i != last:
                     ops.append(self._replay(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0), sums))
             elif chunks > 1:
                 wp.launch(kernel, dim=dim, inputs=args(), device=dev, block_dim=bd)
-                if setup is not folded:
+                if i != last:
                     wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=sums(), device=dev)
             else:
                 self._launch_tiled(kernel, fp.rect, args, block_dim=bd, flat=True)

@@ -87,3 +87,22 @@ def test_repeated_frame_sees_a_light_changed_in_place():
     light.shadow.enabled = not light.shadow.enabled
     assert not np.array_equal(check(), before)
     repeats()
+
+
+@pytest.mark.parametrize("replay", [False, True])
+def test_two_equal_chunked_lights_both_count(replay):
+    """The frame's last light has its chunks summed by the composite launch, every other one by a
+    launch of its own. Two equal lights share one setup (and its partial sums buffer), so the
+    first one's sums must still be added before the second overwrites them: the fog is the one
+    of one thread per pixel, twice one light's."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
+    light = sc.lights[0]
+    two = sc.replace(lights=[light, light])
+    R = Renderer(two, threads=1, plane_chunks=3)
+    R.replay = replay
+    got = R.render(planes=32)
+    want = Renderer(two, threads=1).render(planes=32)
+    one = Renderer(sc, threads=1).render(planes=32)
+    assert np.abs(got.fog - want.fog).max() <= 2e-6 * want.fog.max()
+    assert np.abs(got.fog - 2.0 * one.fog).max() <= 1e-5 * want.fog.max()
+    assert one.fog.max() > 0.0
