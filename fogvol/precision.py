@@ -230,51 +230,32 @@ def exp2(x: float) -> float: ...
 # pixel shader does, drops the range scaling that ptxas otherwise wraps around each MUFU (five to
 # seven instructions); the light model's operands are kept at or above 2^-60 (LIMITS), so no
 # result changes but those that are subnormal. The CPU keeps the exact operations.
-@wp.func_native("""
+def _mufu(op: str, cpu: str) -> str:
+    """A native snippet: the GPU's ``op.approx.ftz.f32`` on x, or the C expression ``cpu``."""
+    return f"""
 #if defined(__CUDA_ARCH__)
 float r;
-asm("rcp.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
+asm("{op}.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
 return r;
 #else
-return 1.0f / x;
+return {cpu};
 #endif
-""")
+"""
+
+
+@wp.func_native(_mufu("rcp", "1.0f / x"))
 def rcp_hw(x: float) -> float: ...
 
 
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-float r;
-asm("rsqrt.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
-return r;
-#else
-return 1.0f / ::sqrtf(x);
-#endif
-""")
+@wp.func_native(_mufu("rsqrt", "1.0f / ::sqrtf(x)"))
 def rsq_hw(x: float) -> float: ...
 
 
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-float r;
-asm("lg2.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
-return r;
-#else
-return ::log2f(x);
-#endif
-""")
+@wp.func_native(_mufu("lg2", "::log2f(x)"))
 def lg2_hw(x: float) -> float: ...
 
 
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-float r;
-asm("ex2.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(x));
-return r;
-#else
-return ::exp2f(x);
-#endif
-""")
+@wp.func_native(_mufu("ex2", "::exp2f(x)"))
 def ex2_hw(x: float) -> float: ...
 
 

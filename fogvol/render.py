@@ -38,8 +38,8 @@ LOG2E = 1.0 / math.log(2.0)
 REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
 # CUDA code generation of the plane kernel: a register cap (None: the compiler's choice, 96 for
 # fp32) and threads per block, and the threads per SM a small light's chunks of planes aim at.
-# bench/gpu_tune.py measures them side by side; on an H100, 80 registers (40-60 B spilled) in blocks
-# of 128 run the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
+# bench/gpu_tune.py measures them side by side; on an H100, 80 registers (16-48 B spilled now) in
+# blocks of 128 ran the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
 CHUNK_THREADS_PER_SM = 2048
