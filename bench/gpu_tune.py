@@ -22,7 +22,7 @@ import json
 
 import warp as wp
 
-from perf import coverage_case, coverage_scene, scene_at, time_frames
+from perf import COVERAGE_WIDTHS, coverage_case, coverage_scene, scene_at, time_frames
 from _common import SCENES, table
 
 import fogvol.precision as FP
@@ -41,6 +41,7 @@ SETTINGS = {
     "regs64": (True, 64, 128, 2048),
     "chunks4096": (True, 80, 128, 4096),
     "chunks1024": (True, 80, 128, 1024),
+    "chunks1536": (True, 80, 128, 1536),
 }
 
 
@@ -77,9 +78,11 @@ def share(part, whole):
 
 
 def coverage(device, res, planes):
-    """perf.py's coverage case, both costs in us: (frame with the light minus without, its kernel)."""
+    """perf.py's coverage case, both costs in us: (frame with the light minus without, its kernel);
+    with a mid-size light (~40% of the screen), whose chunks the chunk settings also change."""
+    widths = COVERAGE_WIDTHS + (("40%", 0.45),)
     return {label: (t * 1e6, (kernel_ms or 0.0) * 1e3)
-            for label, (t, _, _, kernel_ms) in coverage_case(device, None, res, planes).items()}
+            for label, (t, _, _, kernel_ms) in coverage_case(device, None, res, planes, widths=widths).items()}
 
 
 def main():
@@ -111,16 +114,19 @@ def main():
         results.append(rec)
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
+        s40, b40 = small["40%"], big["40%"]
         rows.append([name, "hw" if hw else "ieee", maxreg or "-", block, chunk_threads,
                      f"{regs[0]}/{regs[1]}",
                      f"{s10[1]:.1f} / {s100[1]:.1f} ({share(s10[1], s100[1])})",
                      f"{s10[0]:.1f} / {s100[0]:.1f} ({share(s10[0], s100[0])})",
                      f"{b10[1]:.0f} / {b100[1]:.0f} ({share(b10[1], b100[1])})",
+                     f"{s40[1]:.1f} / {b40[1]:.0f}",
                      f"{dusty:.3f}", f"{dusty24:.3f}", f"{lantern:.3f}"])
         print(rows[-1], flush=True)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
           f"frame = frame with it minus without), 10% / 100% of the screen")
     print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
+                       "40% kernel 640x360 / 1080p",
                        "dusty 1080p ms", "fp24 ms", "lantern 1080p ms"]))
     # the hardware operations against the CPU's exact ones, on the default scenes
     apply(SETTINGS["default"])

@@ -184,15 +184,19 @@ def coverage_scene(res, width):
     return fv.Scene(camera=cam, medium=med, lights=lights, meshes=meshes)
 
 
-def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None):
+COVERAGE_WIDTHS = (("10%", 0.23), ("100%", 0.95))
+
+
+def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None, widths=COVERAGE_WIDTHS):
     """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
     the frame with it minus the frame without it (same meshes: primary rays are not the light's).
-    ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison)."""
+    ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison); ``widths``: (label,
+    spot width) pairs."""
     reps = 20 if wp.get_device(device).is_cuda else 3
     empty = Renderer(coverage_scene(res, None), device=device, threads=threads)
     t_empty = time_frames(empty, reps, planes=planes)[0]
     out = {}
-    for label, width in (("10%", 0.23), ("100%", 0.95)):
+    for label, width in widths:
         R = Renderer(coverage_scene(res, width), device=device, threads=threads, plane_chunks=plane_chunks)
         t, r, _, _ = time_frames(R, reps, planes=planes)
         x0, y0, x1, y1 = r.lights[0].rect
