@@ -34,14 +34,16 @@ from fogvol.render import Renderer, render
 # the default. On an H100 (this script, commit e424100) a cap of 72 or 80 registers and 128 threads
 # per block took the 1080p frames 9-13% below the compiler's 96 registers at 256 threads.
 SETTINGS = {
-    "default": (True, 80, 128, 2048),
-    "ieee": (False, 80, 128, 2048),
-    "regs96-block256": (True, None, 256, 2048),
-    "regs72": (True, 72, 128, 2048),
-    "regs64": (True, 64, 128, 2048),
-    "chunks4096": (True, 80, 128, 4096),
+    "default": (True, 80, 128, 1536),
+    "ieee": (False, 80, 128, 1536),
+    "regs96-block256": (True, None, 256, 1536),
+    "regs72": (True, 72, 128, 1536),
+    "regs64": (True, 64, 128, 1536),
     "chunks1024": (True, 80, 128, 1024),
-    "chunks1536": (True, 80, 128, 1536),
+    "chunks1280": (True, 80, 128, 1280),
+    "chunks1792": (True, 80, 128, 1792),
+    "chunks2048": (True, 80, 128, 2048),
+    "chunks4096": (True, 80, 128, 4096),
 }
 
 

@@ -40,9 +40,11 @@ REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Rende
 # fp32) and threads per block, and the threads per SM a small light's chunks of planes aim at.
 # bench/gpu_tune.py measures them side by side; on an H100, 80 registers (16-48 B spilled now) in
 # blocks of 128 ran the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
+# Chunks for 1536 threads per SM ran the 640x360 lights of ~10% and ~40% of the screen 8% and 5%
+# faster than 2048 (fewer chunks, each repeating the pixel's set-up); 1024 ran the ~40% one 38% slower.
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
-CHUNK_THREADS_PER_SM = 2048
+CHUNK_THREADS_PER_SM = 1536
 
 
 @wp.struct
