@@ -20,7 +20,8 @@ Stable forms chosen where the classic formulas break (DESIGN.md §1, "known trap
   the projection uses max(z, tiny);
 * near-falloff with maxintensity = intensity (M = 1, the defaults) is the limit of the formula, a
   constant 1 inside falloffdist; maxintensity < intensity is treated as M = 1; falloffdist = 0 gives
-  (0/r)^falloff = 0; powers use log2 of floored arguments, never log(0) times 0;
+  (0/r)^falloff = 0; powers use log2 of floored arguments, never log(0) times 0; in fp32 an
+  integer falloff's far side is a product of quotients (see falloff_power);
 * beam distribution uses max(cos, tiny): behind the light the depth window is zero anyway;
 * intensity 0 simply gives 0 (M is not formed from it).
 """
@@ -65,6 +66,7 @@ class Features:
     rounded: bool = True
     shear: bool = False
     falloff: bool = False
+    falloff_power: int = 0  # fp32, falloff 1-4: the far side as a product (see falloff_power)
     beam: bool = False
     cookie: bool = False
     noise: bool = False
@@ -136,6 +138,14 @@ def features_from_name(name: str) -> tuple[Features, bool]:
     return Features(**kw), hg
 
 
+def falloff_power(light: Uberlight, precision: str) -> int:
+    """The falloff exponent where the fp32 kernels take its far side, (falloffdist / r)^n, as a
+    product of n / 2 quotients (and a square root for odd n) instead of ex2(log2(r^2) x + y): two
+    transcendental calls fewer per fragment, and closer to the float64 value. 0 for other
+    exponents and for the rounding precisions, whose listing takes the log2 form."""
+    return int(light.falloff) if precision == "fp32" and light.falloff in (1.0, 2.0, 3.0, 4.0) else 0
+
+
 def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "nearest",
                 shadow: bool = True, full: bool = False) -> Features:
     """The smallest feature set that renders ``light`` exactly as the full kernel would."""
@@ -149,6 +159,7 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         rounded=spot and light.roundness >= SQUARE_ROUNDNESS,
         shear=spot and (light.shearx != 0.0 or light.sheary != 0.0),
         falloff=light.falloff != 0.0,
+        falloff_power=falloff_power(light, precision),
         beam=spot and not light.parallelrays and light.beamdistribution > 0.0,
         cookie=spot and light.cookie is not None,
         noise=light.noiseamp > 0.0,
@@ -185,6 +196,7 @@ class LightParams:
     shadow_on: int
     shadow_nearest: int
     nblockers: int
+    fall_power: int  # falloff_power(), 0: the log2 form
     cookie_wrap: int
     # shader constants (rounded to the shader precision)
     win: wp.vec4  # depth window: (1/(e1-e0), -e0/(e1-e0)) for cuton and cutoff
@@ -199,6 +211,7 @@ class LightParams:
     fall_far: wp.vec2  # far = ex2(l * x + y), l = log2(r^2)
     fall_near: wp.vec4  # near = ex2(ex2(l * x + y) * z + w)
     fall_split: float  # l >= fall_split: far branch
+    fall_pow: wp.vec2  # (fd^2, fd): far = (fd^2 / r^2)^(n/2) for r^2 >= fd^2 (falloff_power n)
     beam: float
     color: wp.vec3  # intensity * color
     shadowcolor: wp.vec3  # intensity * shadowcolor
@@ -295,6 +308,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
     inv_axes, sq, expo = _superellipse_constants(light.width, light.height, light.outer_width,
                                                  light.outer_height, light.roundness, big, top)
     far, near, split = _falloff_constants(light, big)
+    fd = light.falloffdist if light.falloffdist > 0 else 1.0 / big  # as the log2 form's
     amp = light.noiseamp
     color = np.asarray(light.color) * light.intensity
     shadowcolor = np.asarray(light.shadowcolor) * light.intensity
@@ -304,7 +318,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         shear=(light.shearx, light.sheary) if spot else (0.0, 0.0),
         tiny=lim["tiny"], eps=lim["eps"],
         inv_axes=inv_axes, sq=sq, expo=expo,
-        fall_far=far, fall_near=near, fall_split=split,
+        fall_far=far, fall_near=near, fall_split=split, fall_pow=(fd * fd, fd),
         beam=light.beamdistribution if spot else 0.0,
         color=tuple(color), shadowcolor=tuple(shadowcolor),
         noise_mad=(amp, 0.5 - 0.5 * amp),
@@ -322,6 +336,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         noise_offset=(scale * off[0], scale * off[1]),
         sm_res=shadow_map.resolution if shadow_map is not None else 1,
         cookie_wrap=_wrap_mode(light),
+        fall_power=falloff_power(light, features.precision),
         clip_k=clip_bounds(expo),
     )
     res = float(interp["sm_res"])
@@ -771,23 +786,33 @@ def light_function(F: Features):
                 if atten == 0.0:
                     return wp.vec3(0.0)
 
-        # 2. distance falloff, in log2 form
+        # 2. distance falloff, in log2 form (the far side of an integer exponent in fp32: a product)
         if wp.static(full or F.falloff):
-            l = float(0.0)
+            rr = r2
             if wp.static(full or F.parallel):
                 if parallel != 0:
-                    l = lg2(mul(z, z))
-                else:
-                    l = lg2(r2)
-            else:
-                l = lg2(r2)
-            # the listing computes both branches and selects (cmp); evaluating only the selected
-            # one gives the same value
+                    rr = mul(z, z)
+            power = int(wp.static(F.falloff_power))
+            if wp.static(full):
+                power = lp.fall_power
             f = float(0.0)
-            if sub(l, lp.fall_split) >= 0.0:
-                f = ex2(mad(l, lp.fall_far[0], lp.fall_far[1]))
+            if power > 0 and rr >= lp.fall_pow[0]:
+                q = mul(lp.fall_pow[0], rcp(rr))
+                f = q
+                if power == 1:
+                    f = mul(lp.fall_pow[1], rsq(rr))
+                elif power == 3:
+                    f = mul(q, mul(lp.fall_pow[1], rsq(rr)))
+                elif power == 4:
+                    f = mul(q, q)
             else:
-                f = ex2(mad(ex2(mad(l, lp.fall_near[0], lp.fall_near[1])), lp.fall_near[2], lp.fall_near[3]))
+                l = lg2(rr)
+                # the listing computes both branches and selects (cmp); evaluating only the selected
+                # one gives the same value
+                if sub(l, lp.fall_split) >= 0.0:
+                    f = ex2(mad(l, lp.fall_far[0], lp.fall_far[1]))
+                else:
+                    f = ex2(mad(ex2(mad(l, lp.fall_near[0], lp.fall_near[1])), lp.fall_near[2], lp.fall_near[3]))
             atten = mul(atten, f)
 
         # 3. beam distribution

@@ -188,6 +188,9 @@ SPECIALIZED = [
     dict(shearx=0.2, sheary=-0.1, beamdistribution=2.0),
     dict(parallelrays=True, roundness=0.3, shearx=0.1),
     dict(falloff=1.5, falloffdist=2.0, noiseamp=0.8, noisefreq=3.0),
+    dict(falloff=1.0, falloffdist=0.7, maxintensity=2.0),
+    dict(parallelrays=True, falloff=3.0, falloffdist=1.5, maxintensity=4.0, shearx=0.05),
+    dict(type="omni", falloff=4.0, falloffdist=0.0),
     dict(cookie=np.random.default_rng(1).uniform(0, 1, (6, 9, 3)).astype(np.float32), cookiewrap="wrap"),
     dict(blockers=[fv.Blocker(position=(0.1, 0.0, 2.0), aim=(0.1, 0.2, 3.0), roundness=0.0)]),
     dict(blockers=[fv.Blocker(position=(0.1, 0.0, 2.0), aim=(0.1, 0.2, 3.0)),
@@ -246,3 +249,25 @@ def test_unused_features_are_not_compiled():
     for field in ("fall_far", "fall_near", "noise_mad", "cookie_scale", "beam", "shear"):
         assert reads(src_full, field), field
     assert len(src_full) > 1.5 * len(src)
+
+
+def test_integer_falloff_takes_the_product_form_in_fp32_only():
+    for n, want in ((1.0, 1), (2.0, 2), (3.0, 3), (4.0, 4), (2.5, 0), (5.0, 0), (0.0, 0)):
+        light = fv.Uberlight(falloff=n)
+        assert features_of(light, "fp32").falloff_power == want, n
+        assert features_of(light, "fp24").falloff_power == 0
+
+
+@pytest.mark.parametrize("n", [1.0, 2.0, 3.0, 4.0])
+def test_integer_falloff_far_side_is_within_a_few_ulps(n):
+    """Out to a thousand falloff distances the product form stays within a few fp32 ulps of the
+    float64 falloff, where ex2(log2(r^2) x + y) loses ~|y| ulps (|y| = n log2(r / fd), up to 40)."""
+    light = fv.Uberlight(type="omni", falloff=n, falloffdist=0.8, intensity=3.0, maxintensity=6.0,
+                         cuton=0.0, cutoff=5000.0, faredge=0.0)
+    rng = np.random.default_rng(5)
+    d = rng.normal(size=(4000, 3))
+    P = d / np.linalg.norm(d, axis=1, keepdims=True) * np.geomspace(0.9, 800.0, 4000)[:, None]
+    want = f64(light, P.astype(np.float32).astype(np.float64))
+    got = evaluate(light, P, "fp32").astype(np.float64)
+    assert np.all(want > 0)
+    assert np.max(np.abs(got / want - 1.0)) < 8 * 2.0**-24
