@@ -142,8 +142,10 @@ def falloff_power(light: Uberlight, precision: str) -> int:
     """The falloff exponent where the fp32 kernels take its far side, (falloffdist / r)^n, as a
     product of n / 2 quotients (and a square root for odd n) instead of ex2(log2(r^2) x + y): two
     transcendental calls fewer per fragment, and closer to the float64 value. 0 for other
-    exponents and for the rounding precisions, whose listing takes the log2 form."""
-    return int(light.falloff) if precision == "fp32" and light.falloff in (1.0, 2.0, 3.0, 4.0) else 0
+    exponents, for a falloffdist whose square fp32 cannot hold, and for the rounding precisions,
+    whose listing takes the log2 form."""
+    ok = precision == "fp32" and light.falloff in (1.0, 2.0, 3.0, 4.0) and light.falloffdist < 2.0**60
+    return int(light.falloff) if ok else 0
 
 
 def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "nearest",
@@ -318,7 +320,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         shear=(light.shearx, light.sheary) if spot else (0.0, 0.0),
         tiny=lim["tiny"], eps=lim["eps"],
         inv_axes=inv_axes, sq=sq, expo=expo,
-        fall_far=far, fall_near=near, fall_split=split, fall_pow=(fd * fd, fd),
+        fall_far=far, fall_near=near, fall_split=split, fall_pow=(min(fd * fd, top), fd),
         beam=light.beamdistribution if spot else 0.0,
         color=tuple(color), shadowcolor=tuple(shadowcolor),
         noise_mad=(amp, 0.5 - 0.5 * amp),
