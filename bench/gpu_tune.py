@@ -1,17 +1,17 @@
 """The plane kernel's CUDA code generation and launch against its cost: fp32's hardware rcp/rsq/lg2
-or the IEEE operations, a register cap, threads per block and the threads a small light's chunks
-aim at.
+or the IEEE operations, a register cap, threads per block, the threads a small light's chunks aim
+at, and the lights whose shadow filter reads the footprint bounds.
 
-    python bench/gpu_tune.py [--device cuda:0] [--json PATH] [--settings hw,ieee,...]
+    python bench/gpu_tune.py [--device cuda:0] [--json PATH] [--settings default,ieee,...]
 
 For each setting (fogvol.precision.HARDWARE_FP32, fogvol.render.CUDA_MAX_REGISTERS,
-CUDA_BLOCK_DIM and CHUNK_THREADS_PER_SM; named in SETTINGS): the registers and local
-memory the compiler gave the plane kernel, the coverage case's two lights (perf.py: a plain spot
-over ~10% and ~100% of the screen) at 640x360/128 and 1920x1080/256 (GPU time of the light's
-kernel, CUDA events, and the frame with the light minus the frame without it), and the window
-scene at 1080p/256 with a static light, fp32 and fp24, and the omni scene at 1080p/256 fp32 (median
-frame ms). All on one device in one run, so the
-settings are compared side by side.
+CUDA_BLOCK_DIM and CHUNK_THREADS_PER_SM, fogvol.uberlight.FOOTPRINT_BOUNDS; named in SETTINGS):
+the registers and local memory the compiler gave the plane kernel, the coverage case's lights
+(perf.py: a plain spot over ~10%, ~40% and ~100% of the screen) at 640x360/128 and 1920x1080/256
+(GPU time of the light's kernel, CUDA events, and the frame with the light minus the frame
+without it), the window scene at 1080p/256 with a static light, fp32 and fp24, and the omni and
+stage scenes at 1080p/256 fp32 (median frame ms). All on one device in one run, so the settings
+are compared side by side.
 """
 
 from __future__ import annotations
@@ -27,28 +27,33 @@ from _common import SCENES, table
 
 import fogvol.precision as FP
 import fogvol.render as FR
+import fogvol.uberlight as U
 from fogvol.reference import relative_rmse
 from fogvol.render import Renderer, render
 
-# name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM); the first is
-# the default. On an H100 (this script, commit e424100) a cap of 72 or 80 registers and 128 threads
-# per block took the 1080p frames 9-13% below the compiler's 96 registers at 256 threads.
+# name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM, light types whose
+# fp32 shadow filter reads the footprint bounds); the first is the default. On an H100 (this script,
+# commit e424100) a cap of 72 or 80 registers and 128 threads per block took the 1080p frames 9-13%
+# below the compiler's 96 registers at 256 threads.
+_B = ("omni",)
 SETTINGS = {
-    "default": (True, 80, 128, 1536),
-    "ieee": (False, 80, 128, 1536),
-    "regs96-block256": (True, None, 256, 1536),
-    "regs72": (True, 72, 128, 1536),
-    "regs64": (True, 64, 128, 1536),
-    "chunks1024": (True, 80, 128, 1024),
-    "chunks1280": (True, 80, 128, 1280),
-    "chunks1792": (True, 80, 128, 1792),
-    "chunks2048": (True, 80, 128, 2048),
-    "chunks4096": (True, 80, 128, 4096),
+    "default": (True, 80, 128, 1536, _B),
+    "ieee": (False, 80, 128, 1536, _B),
+    "regs96-block256": (True, None, 256, 1536, _B),
+    "regs72": (True, 72, 128, 1536, _B),
+    "regs64": (True, 64, 128, 1536, _B),
+    "chunks1024": (True, 80, 128, 1024, _B),
+    "chunks1280": (True, 80, 128, 1280, _B),
+    "chunks1792": (True, 80, 128, 1792, _B),
+    "chunks2048": (True, 80, 128, 2048, _B),
+    "chunks4096": (True, 80, 128, 4096, _B),
+    "bounds-all": (True, 80, 128, 1536, ("omni", "spot")),
+    "bounds-none": (True, 80, 128, 1536, ()),
 }
 
 
 def apply(setting):
-    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM = setting
+    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM, U.FOOTPRINT_BOUNDS = setting
 
 
 def kernel_resources(device) -> tuple[int, int]:
@@ -97,7 +102,7 @@ def main():
     reps = 20 if device.is_cuda else 1
     rows, results = [], []
     for name in args.settings.split(","):
-        hw, maxreg, block, chunk_threads = SETTINGS[name]
+        hw, maxreg, block, chunk_threads, bounds = SETTINGS[name]
         apply(SETTINGS[name])
         regs = kernel_resources(args.device)
         small = coverage(args.device, (640, 360), 128)
@@ -109,10 +114,13 @@ def main():
         R = Renderer(scene_at("lantern_omni", (1920, 1080)), device=args.device)
         lantern = time_frames(R, reps, planes=256)[0] * 1e3
         R.close()
+        R = Renderer(scene_at("stage_spot", (1920, 1080)), device=args.device)
+        stage = time_frames(R, reps, planes=256)[0] * 1e3
+        R.close()
         rec = dict(setting=name, hardware_fp32=hw, max_registers=maxreg, chunk_threads_per_sm=chunk_threads,
-                   block_dim=block, registers=regs[0], local_bytes=regs[1],
+                   block_dim=block, footprint_bounds=list(bounds), registers=regs[0], local_bytes=regs[1],
                    small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24,
-                   lantern_1080p_fp32_ms=lantern)
+                   lantern_1080p_fp32_ms=lantern, stage_1080p_fp32_ms=stage)
         results.append(rec)
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
@@ -123,13 +131,13 @@ def main():
                      f"{s10[0]:.1f} / {s100[0]:.1f} ({share(s10[0], s100[0])})",
                      f"{b10[1]:.0f} / {b100[1]:.0f} ({share(b10[1], b100[1])})",
                      f"{s40[1]:.1f} / {b40[1]:.0f}",
-                     f"{dusty:.3f}", f"{dusty24:.3f}", f"{lantern:.3f}"])
+                     f"{dusty:.3f}", f"{dusty24:.3f}", f"{lantern:.3f}", f"{stage:.3f}"])
         print(rows[-1], flush=True)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
           f"frame = frame with it minus without), 10% / 100% of the screen")
     print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
                        "40% kernel 640x360 / 1080p",
-                       "dusty 1080p ms", "fp24 ms", "lantern 1080p ms"]))
+                       "dusty 1080p ms", "fp24 ms", "lantern 1080p ms", "stage 1080p ms"]))
     # the hardware operations against the CPU's exact ones, on the default scenes
     apply(SETTINGS["default"])
     checks = {}

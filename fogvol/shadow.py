@@ -31,6 +31,18 @@ class ShadowMapData:
     slope: float  # depth bias per unit depth (footprint of a texel, radial maps)
     offset: float  # depth bias independent of depth (parallel maps)
     footprint: tuple  # texel footprint (per unit depth, constant) for the surfaces' normal offset
+    device_bounds: object = None  # see bounds()
+
+    def bounds(self):
+        """(faces * res, res) (min, max) of every texel's 2x2 filter footprint, its faces stacked as
+        the filter addresses them; built on first use and kept with the map (only fp32's integer
+        texel addressing reads it)."""
+        if self.device_bounds is None:
+            d = self.device_depth
+            out = wp.empty((d.shape[0] * d.shape[1], d.shape[2]), dtype=wp.vec2, device=d.device)
+            wp.launch(_footprint_bounds, dim=d.shape, inputs=[d, out], device=d.device)
+            self.device_bounds = out
+        return self.device_bounds
 
 
 def map_geometry(light: Uberlight):
@@ -96,6 +108,21 @@ def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, sh
         else:
             value = q.t * dir_l[2]
     depth[f, j, i] = value
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.vec2)):
+    # the texels a bilinear filter at (i, j) reads, clamped to the face as its taps are: where the
+    # reference depth lies below their min or above their max, all four compares agree
+    f, j, i = wp.tid()
+    n = depth.shape[1]
+    i1 = wp.min(i + 1, n - 1)
+    j1 = wp.min(j + 1, n - 1)
+    a = depth[f, j, i]
+    b = depth[f, j, i1]
+    c = depth[f, j1, i]
+    d = depth[f, j1, i1]
+    out[f * n + j, i] = wp.vec2(wp.min(wp.min(a, b), wp.min(c, d)), wp.max(wp.max(a, b), wp.max(c, d)))
 
 
 def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False, pool=None,

@@ -44,6 +44,10 @@ def fetch(a: wp.array2d(dtype=float), j: int, i: int) -> float: ...
 def fetch(a: wp.array2d(dtype=wp.vec3), j: int, i: int) -> wp.vec3: ...  # noqa: F811 (an overload)
 
 
+@wp.func_native(_FETCH_2D)
+def fetch(a: wp.array2d(dtype=wp.vec2), j: int, i: int) -> wp.vec2: ...  # noqa: F811
+
+
 @wp.func_native(_FETCH_1D)
 def fetch(a: wp.array(dtype=float), i: int) -> float: ...  # noqa: F811
 

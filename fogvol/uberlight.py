@@ -71,6 +71,7 @@ class Features:
     cookie: bool = False
     noise: bool = False
     shadow: str = "none"  # "none", "nearest", "bilinear"
+    footprint_bounds: bool = False  # the fp32 filter reads ShadowMapData.bounds (FOOTPRINT_BOUNDS)
     blockers: tuple = ()  # one entry per blocker: True if rounded
     precision: str = "fp32"
     rounding: str = "nearest"
@@ -138,6 +139,12 @@ def features_from_name(name: str) -> tuple[Features, bool]:
     return Features(**kw), hg
 
 
+# Light types whose fp32 bilinear shadow filter first reads the (min, max) of its four texels
+# (ShadowMapData.bounds) and, away from a shadow's edge, skips the four taps. On this CPU it took
+# lantern_omni's cube map frame 10% down; the spots of dusty_room and stage_spot ran 0-5% slower.
+FOOTPRINT_BOUNDS = ("omni",)
+
+
 def falloff_power(light: Uberlight, precision: str) -> int:
     """The falloff exponent where the fp32 kernels take its far side, (falloffdist / r)^n, as a
     product of n / 2 quotients (and a square root for odd n) instead of ex2(log2(r^2) x + y): two
@@ -166,6 +173,8 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         cookie=spot and light.cookie is not None,
         noise=light.noiseamp > 0.0,
         shadow=(light.shadow.filter if shadow and light.shadow.enabled else "none"),
+        footprint_bounds=(shadow and light.shadow.enabled and light.shadow.filter == "bilinear"
+                          and precision == "fp32" and light.type in FOOTPRINT_BOUNDS),
         blockers=tuple(b.roundness >= SQUARE_ROUNDNESS for b in light.blockers),
         precision=precision,
         rounding=rounding if precision != "fp32" else "nearest",
@@ -233,6 +242,7 @@ class LightParams:
     cookie: wp.array2d(dtype=wp.vec3)
     noise: wp.array2d(dtype=float)
     shadow: wp.array2d(dtype=float)  # (faces * res, res): an omni light's six faces stacked
+    shadow_bounds: wp.array2d(dtype=wp.vec2)  # (min, max) of each texel's filter footprint, stacked alike
     blockers: wp.array(dtype=BlockerParams)
 
 
@@ -363,6 +373,7 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         noise=_NOISE() if light.noiseamp > 0 or features.full else _GREY,
         shadow=(shadow_map.device_depth if shadow_map.depth is None else shadow_map.depth)
         if shadow_map is not None else _NO_SHADOW,
+        shadow_bounds=shadow_map.bounds() if shadow_map is not None and features.footprint_bounds else None,
     )
     blockers = []
     for blk in light.blockers:
@@ -468,6 +479,12 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     else:
         sm = np.asarray(sm, np.float32)
         p.shadow = wp.array(sm.reshape(-1, sm.shape[-1]), dtype=float, device=device)
+    bounds = tex.get("shadow_bounds")
+    if bounds is None:
+        p.shadow_bounds = _kept(("no bounds", str(device)), cache,
+                                lambda: wp.zeros((1, 1), dtype=wp.vec2, device=device))
+    else:
+        p.shadow_bounds = bounds if bounds.device == wp.get_device(device) else bounds.to(device)
     rnd = lambda v: tuple(float(x) for x in round_to(np.asarray(v, np.float64), f.precision, f.rounding))  # noqa: E731
     blk = []
     for b in lc.blockers:
@@ -484,14 +501,19 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     if blk:
         p.blockers = wp.array(blk, dtype=BlockerParams, device=device)
     else:  # the kernels read no element of it: one kept array (an array of structs is slow to make)
-        key = ("no blockers", str(device))
-        none = cache.get(key) if cache is not None else None
-        if none is None:
-            none = wp.array([BlockerParams()], dtype=BlockerParams, device=device)
-            if cache is not None:
-                cache[key] = none
-        p.blockers = none
+        p.blockers = _kept(("no blockers", str(device)), cache,
+                           lambda: wp.array([BlockerParams()], dtype=BlockerParams, device=device))
     return p
+
+
+def _kept(key, cache: dict | None, make):
+    """An array no kernel reads an element of, made once per device and kept in ``cache``."""
+    hit = cache.get(key) if cache is not None else None
+    if hit is None:
+        hit = make()
+        if cache is not None:
+            cache[key] = hit
+    return hit
 
 
 def _wp_value(v):
@@ -596,6 +618,19 @@ def light_function(F: Features):
             lim = float(3 * lp.sm_res)
             ix = int(wp.floor(wp.clamp(X, -lim, lim)))
             iy = int(wp.floor(wp.clamp(Y, -lim, lim)))
+            n = lp.sm_res
+            if wp.static(F.footprint_bounds) and ix >= 0 and iy >= 0 and ix < n and iy < n:
+                # Away from a shadow's edge the four taps agree: the reference depth on one side
+                # of their min and max decides all four compares (subtraction is monotonic), and
+                # the filter of four equal values is that value, exactly
+                row = iy
+                if face >= 0:
+                    row = row + face * n
+                b = fetch(lp.shadow_bounds, row, ix)
+                if sub(b[0], dref) >= 0.0:
+                    return 1.0
+                if sub(b[1], dref) < 0.0:
+                    return 0.0
             if nearest != 0:
                 fx = cmp(sub(fx, 0.5), 1.0, 0.0)
                 fy = cmp(sub(fy, 0.5), 1.0, 0.0)

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+import warp as wp
 
 import fogvol as fv
 from fogvol.reference import ShadowMapF64, relative_rmse, render_reference
 from fogvol.render import Renderer
-from fogvol.shadow import build_shadow_map
+from fogvol.shadow import ShadowMapData, build_shadow_map
 from conftest import DEFAULT_SCENES, scene_path, small
 
 _REF = {}
@@ -97,6 +98,45 @@ def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
     a = R.render(planes=48).beauty
     b = R.render(planes=48, full=True).beauty
     assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ["dusty_room", "stage_spot", "lantern_omni"])
+def test_footprint_bounds_leave_the_image_unchanged(name, monkeypatch):
+    """The fp32 filter's shortcut through the (min, max) of its four texels gives the four-tap
+    filter's value bit for bit, for the omni light's cube map that uses it and for spot maps
+    (which it can be switched on for); and the shortcut is taken: bounds that claim every
+    footprint lit change the image."""
+    import fogvol.uberlight as U
+    from fogvol.shadow import ShadowMapData
+
+    sc = small(fv.load_scene(scene_path(name)), 96, 54)
+    plain = Renderer(sc).render(planes=48)
+    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ("omni", "spot"))
+    R = Renderer(sc)
+    got = R.render(planes=48)
+    assert all(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None and s[2].shadow != "none")
+    assert np.array_equal(got.beauty, plain.beauty) and np.array_equal(got.fog, plain.fog)
+
+    def all_lit(self):
+        d = self.device_depth
+        return wp.full((d.shape[0] * d.shape[1], d.shape[2]), wp.vec2(3.0e38, 3.0e38), dtype=wp.vec2,
+                       device=d.device)
+
+    monkeypatch.setattr(ShadowMapData, "bounds", all_lit)
+    assert not np.array_equal(Renderer(sc).render(planes=48).fog, plain.fog)
+
+
+def test_footprint_bounds_are_the_clamped_two_by_two_extremes():
+    rng = np.random.default_rng(11)
+    d = rng.uniform(0, 10, (3, 5, 5)).astype(np.float32)
+    sm = ShadowMapData(depth=None, device_depth=wp.array(d, dtype=float), mapping=(0, 0, 0, 0), resolution=5,
+                       slope=0.0, offset=0.0, footprint=(0.0, 0.0))
+    got = sm.bounds().numpy().reshape(3, 5, 5, 2)
+    p = np.concatenate([d, d[:, :, -1:]], axis=2)
+    p = np.concatenate([p, p[:, -1:, :]], axis=1)  # the clamped taps of the last row and column
+    quad = np.stack([p[:, :-1, :-1], p[:, :-1, 1:], p[:, 1:, :-1], p[:, 1:, 1:]])
+    assert np.array_equal(got[..., 0], quad.min(axis=0)) and np.array_equal(got[..., 1], quad.max(axis=0))
+    assert sm.bounds() is sm.bounds()  # built once, kept with the map
 
 
 def test_replayed_launches_render_the_same_frames():
