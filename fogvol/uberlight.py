@@ -665,16 +665,25 @@ def light_function(F: Features):
         ax = wp.abs(P[0])
         ay = wp.abs(P[1])
         az = wp.abs(P[2])
-        kx = mn(sub(ax, ay), sub(ax, az))  # >= 0: x is the major axis
-        kyz = sub(ay, az)  # >= 0: y rather than z
-        sc = cmp(kyz, P[0], cmp(P[2], P[0], -P[0]))
-        tc = cmp(kyz, cmp(P[1], P[2], -P[2]), -P[1])
-        ma = cmp(kyz, ay, az)
-        face = cmp(kyz, cmp(P[1], 2.0, 3.0), cmp(P[2], 4.0, 5.0))
-        sc = cmp(kx, cmp(P[0], -P[2], P[2]), sc)
-        tc = cmp(kx, -P[1], tc)
-        ma = cmp(kx, ax, ma)
-        face = cmp(kx, cmp(P[0], 0.0, 1.0), face)
+        # the shader's cmp chain, kx = min(ax - ay, ax - az) >= 0 for x and kyz = ay - az >= 0 for
+        # y, taken as branches: the same values, and one case's selects instead of all three's
+        sc = float(0.0)
+        tc = -P[1]
+        ma = float(0.0)
+        face = float(0.0)
+        if sub(ax, ay) >= 0.0 and sub(ax, az) >= 0.0:
+            sc = cmp(P[0], -P[2], P[2])
+            ma = ax
+            face = cmp(P[0], 0.0, 1.0)
+        elif sub(ay, az) >= 0.0:
+            sc = P[0]
+            tc = cmp(P[1], P[2], -P[2])
+            ma = ay
+            face = cmp(P[1], 2.0, 3.0)
+        else:
+            sc = cmp(P[2], P[0], -P[0])
+            ma = az
+            face = cmp(P[2], 4.0, 5.0)
         ima = rcp(mx(ma, lp.tiny))
         X = mad(mul(sc, ima), lp.sm_k[3], lp.sm_c)
         Y = mad(mul(tc, ima), lp.sm_k[3], lp.sm_c)
