@@ -764,8 +764,16 @@ def light_function(F: Features):
         if wp.static(full or F.omni):
             if omni != 0:
                 d = mul(r2, rsq(r2))
-        tn = smooth(sat(mad(d, lp.win[0], lp.win[1])))
-        tf = smooth(sat(mad(d, lp.win[2], lp.win[3])))
+        # smooth(sat(x)) is exactly 1 for x >= 1 and 0 for x <= 0 (in every precision), where
+        # most of a light's volume lies: those skip the polynomial
+        xn = mad(d, lp.win[0], lp.win[1])
+        tn = float(1.0)
+        if xn < 1.0:
+            tn = smooth(sat(xn))
+        xf = mad(d, lp.win[2], lp.win[3])
+        tf = float(0.0)
+        if xf > 0.0:
+            tf = smooth(sat(xf))
         atten = mad(-tn, tf, tn)
         # Early exits below skip work whose result is known exactly: a zero attenuation or a fully
         # occluded point (with a black shadow colour) gives 0 whatever follows, so the image is the
