@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import glob
 import os
 import re
@@ -30,7 +31,7 @@ from _common import SCENES, table
 from perf import coverage_scene, scene_at
 
 import fogvol.precision as FP
-from fogvol.render import Renderer
+from fogvol.render import Renderer, render_kernel
 
 
 def tool(name: str) -> str | None:
@@ -88,8 +89,11 @@ def kernels(hw: bool):
     for label, sc, chunks, precision in cases:
         R = Renderer(sc, plane_chunks=chunks)
         R.render(planes=16, precision=precision, to_host=False)
-        setup = next(s for s in R._setup_cache.values() if s is not None)
-        out.append((label, setup[2].describe(), setup[5]))
+        fp, ps, F, *_, n_chunks, _ = next(s for s in R._setup_cache.values() if s is not None)
+        # the kernel a GPU renderer builds for the same light (this one was built for the CPU)
+        kernel = render_kernel(dataclasses.replace(F, cpu=False), hg=sc.medium.g != 0.0, stats=False,
+                               equi=ps.kind == "equiangular", chunked=n_chunks > 1)
+        out.append((label, F.describe(), kernel))
         R.close()
     return out
 

@@ -521,7 +521,7 @@ def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", ro
                     shadow_map=None, device="cpu"):
     """The fog-plane shader's output (light x sigma_s x phase x light-to-sample transmittance) at
     light-space points seen along light-space unit directions ``dirs`` (both (N, 3))."""
-    F = features_of(light, precision, rounding, shadow=shadow_map is not None)
+    F = features_of(light, precision, rounding, shadow=shadow_map is not None, cpu=wp.get_device(device).is_cpu)
     hg = medium.g != 0.0
     render_kernel(F, hg, False)
     kernel = _RENDER_KERNELS[_kernel_key(F, hg, False, False, False) + ("fragments",)]
@@ -950,7 +950,7 @@ class Renderer:
                 if ps is None:
                     self._setup_cache[keys[i]] = None
                     continue
-                F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full)
+                F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full, cpu=self.device.is_cpu)
                 sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
                 lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
                 fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)

@@ -76,6 +76,9 @@ class Features:
     precision: str = "fp32"
     rounding: str = "nearest"
     full: bool = False
+    # built for a CPU core, which predicts branches, where a GPU's warps would diverge on them:
+    # the same values either way, chosen per device as the precision is
+    cpu: bool = True
 
     def key(self) -> tuple:
         return tuple(sorted(self.__dict__.items()))
@@ -156,11 +159,12 @@ def falloff_power(light: Uberlight, precision: str) -> int:
 
 
 def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "nearest",
-                shadow: bool = True, full: bool = False) -> Features:
-    """The smallest feature set that renders ``light`` exactly as the full kernel would."""
+                shadow: bool = True, full: bool = False, cpu: bool = True) -> Features:
+    """The smallest feature set that renders ``light`` exactly as the full kernel would, for a CPU
+    (``cpu``) or a GPU."""
     if full:
         return Features(full=True, precision=precision, rounding=rounding,
-                        shadow="bilinear", blockers=(True,) * MAX_BLOCKERS)
+                        shadow="bilinear", blockers=(True,) * MAX_BLOCKERS, cpu=cpu)
     spot = light.type == "spot"
     return Features(
         omni=not spot,
@@ -178,6 +182,7 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         blockers=tuple(b.roundness >= SQUARE_ROUNDNESS for b in light.blockers),
         precision=precision,
         rounding=rounding if precision != "fp32" else "nearest",
+        cpu=cpu,
     )
 
 
@@ -665,25 +670,38 @@ def light_function(F: Features):
         ax = wp.abs(P[0])
         ay = wp.abs(P[1])
         az = wp.abs(P[2])
-        # the shader's cmp chain, kx = min(ax - ay, ax - az) >= 0 for x and kyz = ay - az >= 0 for
-        # y, taken as branches: the same values, and one case's selects instead of all three's
         sc = float(0.0)
         tc = -P[1]
         ma = float(0.0)
         face = float(0.0)
-        if sub(ax, ay) >= 0.0 and sub(ax, az) >= 0.0:
-            sc = cmp(P[0], -P[2], P[2])
-            ma = ax
-            face = cmp(P[0], 0.0, 1.0)
-        elif sub(ay, az) >= 0.0:
-            sc = P[0]
-            tc = cmp(P[1], P[2], -P[2])
-            ma = ay
-            face = cmp(P[1], 2.0, 3.0)
+        if wp.static(not F.cpu):
+            kx = mn(sub(ax, ay), sub(ax, az))  # >= 0: x is the major axis
+            kyz = sub(ay, az)  # >= 0: y rather than z
+            sc = cmp(kyz, P[0], cmp(P[2], P[0], -P[0]))
+            tc = cmp(kyz, cmp(P[1], P[2], -P[2]), -P[1])
+            ma = cmp(kyz, ay, az)
+            face = cmp(kyz, cmp(P[1], 2.0, 3.0), cmp(P[2], 4.0, 5.0))
+            sc = cmp(kx, cmp(P[0], -P[2], P[2]), sc)
+            tc = cmp(kx, -P[1], tc)
+            ma = cmp(kx, ax, ma)
+            face = cmp(kx, cmp(P[0], 0.0, 1.0), face)
         else:
-            sc = cmp(P[2], P[0], -P[0])
-            ma = az
-            face = cmp(P[2], 4.0, 5.0)
+            # on a CPU the same cmp conditions, min(ax - ay, ax - az) >= 0 for x and ay - az >= 0
+            # for y, taken as branches: one case's selects instead of all three's (9% off
+            # lantern_omni; a GPU's warps would diverge at the faces' edges)
+            if sub(ax, ay) >= 0.0 and sub(ax, az) >= 0.0:
+                sc = cmp(P[0], -P[2], P[2])
+                ma = ax
+                face = cmp(P[0], 0.0, 1.0)
+            elif sub(ay, az) >= 0.0:
+                sc = P[0]
+                tc = cmp(P[1], P[2], -P[2])
+                ma = ay
+                face = cmp(P[1], 2.0, 3.0)
+            else:
+                sc = cmp(P[2], P[0], -P[0])
+                ma = az
+                face = cmp(P[2], 4.0, 5.0)
         ima = rcp(mx(ma, lp.tiny))
         X = mad(mul(sc, ima), lp.sm_k[3], lp.sm_c)
         Y = mad(mul(tc, ima), lp.sm_k[3], lp.sm_c)
@@ -764,15 +782,20 @@ def light_function(F: Features):
         if wp.static(full or F.omni):
             if omni != 0:
                 d = mul(r2, rsq(r2))
-        # smooth(sat(x)) is exactly 1 for x >= 1 and 0 for x <= 0 (in every precision), where
-        # most of a light's volume lies: those skip the polynomial
         xn = mad(d, lp.win[0], lp.win[1])
-        tn = float(1.0)
-        if xn < 1.0:
-            tn = smooth(sat(xn))
         xf = mad(d, lp.win[2], lp.win[3])
+        tn = float(1.0)
         tf = float(0.0)
-        if xf > 0.0:
+        if wp.static(F.cpu):
+            # smooth(sat(x)) is exactly 1 for x >= 1 and 0 for x <= 0 (in every precision), where
+            # most of a light's volume lies: on a CPU those skip the polynomial (7% off
+            # lantern_omni; a GPU's warps would diverge at the window's ends)
+            if xn < 1.0:
+                tn = smooth(sat(xn))
+            if xf > 0.0:
+                tf = smooth(sat(xf))
+        else:
+            tn = smooth(sat(xn))
             tf = smooth(sat(xf))
         atten = mad(-tn, tf, tn)
         # Early exits below skip work whose result is known exactly: a zero attenuation or a fully
@@ -937,7 +960,7 @@ def evaluate(light: Uberlight, points, precision: str = "fp32", rounding: str = 
     every feature compiled in and switched at run time instead of the specialized one.
     """
     pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 3))
-    F = features_of(light, precision, rounding, shadow=False, full=full)
+    F = features_of(light, precision, rounding, shadow=False, full=full, cpu=wp.get_device(device).is_cpu)
     lc = light_constants(light, F)
     params = to_params(light, lc, device)
     params.shadow_on = 0

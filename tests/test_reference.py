@@ -126,6 +126,23 @@ def test_footprint_bounds_leave_the_image_unchanged(name, monkeypatch):
     assert not np.array_equal(Renderer(sc).render(planes=48).fog, plain.fog)
 
 
+@pytest.mark.parametrize("name", ["stage_spot", "lantern_omni"])
+def test_gpu_variant_equals_cpu_variant(name, monkeypatch):
+    """The kernels built for a GPU (the shader's cmp chains, both smoothsteps in full) and for a
+    CPU (branches around them) give the same image bit for bit, run on the same device: a spot
+    with a cuton ramp and the omni light's cube faces."""
+    import fogvol.render as FR
+
+    sc = small(fv.load_scene(scene_path(name)), 96, 54)
+    want = Renderer(sc).render(planes=48)
+    real = FR.features_of
+    monkeypatch.setattr(FR, "features_of", lambda *a, **k: real(*a, **{**k, "cpu": False}))
+    R = Renderer(sc)
+    got = R.render(planes=48)
+    assert all(not s[2].cpu for s in R._setup_cache.values() if s is not None)
+    assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog)
+
+
 def test_footprint_bounds_are_the_clamped_two_by_two_extremes():
     rng = np.random.default_rng(11)
     d = rng.uniform(0, 10, (3, 5, 5)).astype(np.float32)
