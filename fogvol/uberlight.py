@@ -145,6 +145,8 @@ def features_from_name(name: str) -> tuple[Features, bool]:
 # Light types whose fp32 bilinear shadow filter first reads the (min, max) of its four texels
 # (ShadowMapData.bounds) and, away from a shadow's edge, skips the four taps. On this CPU it took
 # lantern_omni's cube map frame 10% down; the spots of dusty_room and stage_spot ran 0-5% slower.
+# On an H100 it saves lantern_omni 0.4%; for spots too, it ran the shadowless coverage spot 12%
+# faster but dusty_room 2% slower (bench/gpu_tune.py).
 FOOTPRINT_BOUNDS = ("omni",)
 
 
@@ -667,6 +669,7 @@ def light_function(F: Features):
     @wp.func(inline=True)
     def cube_coords(lp: LightParams, P: wp.vec3):
         # the cube face and its texel-space coordinates, chosen with cmp as a ps_2_0 shader must
+        # (a CPU kernel branches on the same conditions)
         ax = wp.abs(P[0])
         ay = wp.abs(P[1])
         az = wp.abs(P[2])
