@@ -33,14 +33,14 @@ class ShadowMapData:
     footprint: tuple  # texel footprint (per unit depth, constant) for the surfaces' normal offset
     device_bounds: object = None  # see bounds()
 
-    def bounds(self):
+    def bounds(self, pool=None, bands: int = 1):
         """(faces * res, res) (min, max) of every texel's 2x2 filter footprint, its faces stacked as
         the filter addresses them; built on first use and kept with the map (only fp32's integer
-        texel addressing reads it)."""
+        texel addressing reads it). On the CPU, ``pool`` runs ``bands`` row bands concurrently."""
         if self.device_bounds is None:
             d = self.device_depth
             out = wp.empty((d.shape[0] * d.shape[1], d.shape[2]), dtype=wp.vec2, device=d.device)
-            wp.launch(_footprint_bounds, dim=d.shape, inputs=[d, out], device=d.device)
+            _in_bands(_footprint_bounds, d.shape, [d, out], d.device, pool, bands)
             self.device_bounds = out
         return self.device_bounds
 
@@ -111,10 +111,11 @@ def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, sh
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.vec2)):
+def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.vec2), j0: int):
     # the texels a bilinear filter at (i, j) reads, clamped to the face as its taps are: where the
     # reference depth lies below their min or above their max, all four compares agree
-    f, j, i = wp.tid()
+    f, jj, i = wp.tid()
+    j = jj + j0
     n = depth.shape[1]
     i1 = wp.min(i + 1, n - 1)
     j1 = wp.min(j + 1, n - 1)
@@ -123,6 +124,23 @@ def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.v
     c = depth[f, j1, i]
     d = depth[f, j1, i1]
     out[f * n + j, i] = wp.vec2(wp.min(wp.min(a, b), wp.min(c, d)), wp.max(wp.max(a, b), wp.max(c, d)))
+
+
+def _in_bands(kernel, dim, inputs, device, pool, bands, tail=()):
+    """Launch a (faces, rows, res) kernel whose row index is offset by an int argument j0 (last,
+    or just before ``tail``), in ``bands`` row bands run by ``pool`` (one launch without one)."""
+    faces, rows, res = dim
+
+    def run(j0, j1):
+        args = list(inputs) + [j0] + list(tail)
+        wp.launch(kernel, dim=(faces, j1 - j0, res), inputs=args, device=device)
+
+    if pool is None or bands <= 1:
+        run(0, rows)
+        return
+    edges = np.linspace(0, rows, bands + 1).astype(int)
+    run(edges[0], edges[1])  # the first launch loads the module; threads must not race on it
+    list(pool.map(lambda b: run(edges[b], edges[b + 1]), range(1, bands)))
 
 
 def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False, pool=None,
@@ -141,16 +159,7 @@ def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False, po
     depth = wp.empty((faces, res, res), dtype=float, device=device)
     m = np.asarray(light.to_world, dtype=np.float32)
     args = [mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary)]
-
-    def run(j0, j1):
-        wp.launch(_render_map, dim=(faces, j1 - j0, res), inputs=args + [j0, depth], device=device)
-
-    if pool is None or bands <= 1:
-        run(0, res)
-    else:
-        edges = np.linspace(0, res, bands + 1).astype(int)
-        run(edges[0], edges[1])  # the first launch loads the module; threads must not race on it
-        list(pool.map(lambda b: run(edges[b], edges[b + 1]), range(1, bands)))
+    _in_bands(_render_map, (faces, res, res), args, device, pool, bands, tail=[depth])
     host = depth.numpy() if keep_host else None
     return ShadowMapData(depth=host, device_depth=depth, mapping=mapping, resolution=res,
                          slope=slope, offset=offset, footprint=footprint)

@@ -117,7 +117,7 @@ def test_footprint_bounds_leave_the_image_unchanged(name, monkeypatch):
     assert all(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None and s[2].shadow != "none")
     assert np.array_equal(got.beauty, plain.beauty) and np.array_equal(got.fog, plain.fog)
 
-    def all_lit(self):
+    def all_lit(self, *pool_and_bands):
         d = self.device_depth
         return wp.full((d.shape[0] * d.shape[1], d.shape[2]), wp.vec2(3.0e38, 3.0e38), dtype=wp.vec2,
                        device=d.device)
