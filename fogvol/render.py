@@ -106,14 +106,20 @@ def slab(sigma_t: float, ds: float):
 
 
 @wp.func(inline=True)
+def plane_sample(bounds: wp.array(dtype=float), k: int, j: float):
+    # the view depth plane k samples: bounds[k] + j (bounds[k+1] - bounds[k])
+    b0 = fetch(bounds, k)
+    return b0 + j * (fetch(bounds, k + 1) - b0)
+
+
+@wp.func(inline=True)
 def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
-    # smallest k in [0, n] whose plane sample bounds[k] + j (bounds[k+1] - bounds[k]) is >= x
+    # smallest k in [0, n] whose plane sample is >= x
     lo = int(0)
     hi = n
     while lo < hi:
         mid = (lo + hi) // 2
-        b0 = fetch(bounds, mid)
-        if b0 + j * (fetch(bounds, mid + 1) - b0) < x:
+        if plane_sample(bounds, mid, j) < x:
             lo = mid + 1
         else:
             hi = mid
@@ -370,12 +376,10 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 # estimate's rounding against the actual sample depths
                 k_hi = wp.clamp(int(wp.floor((s_surf - fr.start) * inv - j)), -1, k_ras)
                 if k_hi + 1 <= k_ras:
-                    b1 = fetch(bounds, k_hi + 1)
-                    if b1 + j * (fetch(bounds, k_hi + 2) - b1) < s_surf:
+                    if plane_sample(bounds, k_hi + 1, j) < s_surf:
                         k_hi = k_hi + 1
                 if k_hi >= 0:
-                    b0 = fetch(bounds, k_hi)
-                    if b0 + j * (fetch(bounds, k_hi + 1) - b0) >= s_surf:
+                    if plane_sample(bounds, k_hi, j) >= s_surf:
                         k_hi = k_hi - 1
         if fr.fog == 0:  # a surfaces-only light: no planes
             k_ras = k_lo - 1
@@ -466,8 +470,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     elif k == k_lo:
                         T = T_last
                         w = w_last
-                bk = fetch(bounds, k)
-                s = bk + j * (fetch(bounds, k + 1) - bk)
+                s = plane_sample(bounds, k, j)
                 P = fr.origin + s * dl
                 E = light(P, lp)
                 C = C * T

@@ -168,6 +168,7 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         return Features(full=True, precision=precision, rounding=rounding,
                         shadow="bilinear", blockers=(True,) * MAX_BLOCKERS, cpu=cpu)
     spot = light.type == "spot"
+    filt = light.shadow.filter if shadow and light.shadow.enabled else "none"
     return Features(
         omni=not spot,
         parallel=spot and light.parallelrays,
@@ -178,9 +179,8 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         beam=spot and not light.parallelrays and light.beamdistribution > 0.0,
         cookie=spot and light.cookie is not None,
         noise=light.noiseamp > 0.0,
-        shadow=(light.shadow.filter if shadow and light.shadow.enabled else "none"),
-        footprint_bounds=(shadow and light.shadow.enabled and light.shadow.filter == "bilinear"
-                          and precision == "fp32" and light.type in FOOTPRINT_BOUNDS),
+        shadow=filt,
+        footprint_bounds=filt == "bilinear" and precision == "fp32" and light.type in FOOTPRINT_BOUNDS,
         blockers=tuple(b.roundness >= SQUARE_ROUNDNESS for b in light.blockers),
         precision=precision,
         rounding=rounding if precision != "fp32" else "nearest",

@@ -107,7 +107,6 @@ def test_footprint_bounds_leave_the_image_unchanged(name, monkeypatch):
     (which it can be switched on for); and the shortcut is taken: bounds that claim every
     footprint lit change the image."""
     import fogvol.uberlight as U
-    from fogvol.shadow import ShadowMapData
 
     sc = small(fv.load_scene(scene_path(name)), 96, 54)
     plain = Renderer(sc).render(planes=48)
