@@ -223,6 +223,36 @@ def warp_rounder(precision: str, mode: str = "nearest"):
 def exp2(x: float) -> float: ...
 
 
+# min and max as one instruction on a CPU too: Warp's own return the other operand when one is
+# NaN, a compare, a NaN test and two selects on the host (four instructions where minss is one, a
+# dozen a fragment). These return b when either is NaN (x86's minss, maxss): the same value
+# wherever b is not NaN, as for every operand the light model passes them (its bounds are
+# constants). A GPU's fminf and fmaxf are one instruction already.
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return ::fminf(a, b);
+#else
+return a < b ? a : b;
+#endif
+""")
+def fmin(a: float, b: float) -> float: ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return ::fmaxf(a, b);
+#else
+return a > b ? a : b;
+#endif
+""")
+def fmax(a: float, b: float) -> float: ...
+
+
+@wp.func(inline=True)
+def fclamp(x: float, lo: float, hi: float):
+    return fmin(fmax(x, lo), hi)
+
+
 # fp32 on a GPU: the hardware's reciprocal, reciprocal square root, log2 and exp2 (one MUFU
 # instruction each, within 2 ulp, as a pixel shader's rcp, rsq, log and exp are approximate)
 # instead of the IEEE-rounded division and square root, whose refinement and slow-path branches
@@ -328,15 +358,15 @@ class ShaderOps:
 
         @wp.func(inline=True)
         def mn(a: float, b: float):
-            return wp.min(a, b)
+            return fmin(a, b)
 
         @wp.func(inline=True)
         def mx(a: float, b: float):
-            return wp.max(a, b)
+            return fmax(a, b)
 
         @wp.func(inline=True)
         def sat(a: float):
-            return wp.clamp(a, 0.0, 1.0)
+            return fclamp(a, 0.0, 1.0)
 
         @wp.func(inline=True)
         def cmp(a: float, b: float, c: float):

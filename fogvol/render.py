@@ -27,7 +27,7 @@ import warp as wp
 
 from . import planes as PL
 from .light import Uberlight
-from .precision import codegen_key, round_to, shader_ops
+from .precision import codegen_key, fclamp, fmax, round_to, shader_ops
 from .scene import Scene
 from .shadow import build_shadow_map
 from .textures import fetch
@@ -45,6 +45,7 @@ REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Rende
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
 CHUNK_THREADS_PER_SM = 1536
+STRIP = 8  # rows of a CPU launch's strips (see shade_light)
 
 
 @wp.struct
@@ -134,7 +135,7 @@ def slab_start(bounds: wp.array(dtype=float), k: int, j: float):
     # ~ (1/2 - j) sigma_t ds that does not average out.) bounds carries one extrapolated entry
     # past the last plane; j = 1/2 gives bounds[k] exactly.
     b0 = fetch(bounds, k)
-    return wp.max(b0 + (j - 0.5) * (fetch(bounds, k + 1) - b0), 0.0)
+    return fmax(b0 + (j - 0.5) * (fetch(bounds, k + 1) - b0), 0.0)
 
 
 @wp.func(inline=True)
@@ -319,6 +320,16 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         i = wp.tid()
         tx_ = i % width
         ty_ = i / width
+        if wp.static(F.cpu and not chunked):
+            # Strips of STRIP rows, taken column by column: a CPU thread runs its pixels one after
+            # another, and a pixel's 128 samples touch as many cache lines of a shadow map; the
+            # previous column's lines are then still cached, where a whole row's are not
+            strip = width * STRIP
+            sb = i / strip
+            q = i - sb * strip
+            h = wp.min(STRIP, rows - sb * STRIP)
+            tx_ = q / h
+            ty_ = sb * STRIP + q - tx_ * h
         c = int(0)
         owner = True  # the thread that adds the pixel's counters and surface: one per pixel
         if wp.static(chunked):
@@ -706,7 +717,9 @@ class Renderer:
     def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None,
                  reuse_shadow_maps: bool = True, plane_chunks: int | None = None):
         """``reuse_shadow_maps=False`` renders every frame from scratch (shadow maps included), as
-        for a light that moves every frame. ``plane_chunks`` splits every pixel's planes over that
+        for a light that moves every frame; otherwise a light's shadow map is kept while the light
+        stays where it is, and the primary rays' depth, normal and albedo while the camera and
+        meshes do. ``plane_chunks`` splits every pixel's planes over that
         many threads (None: on a GPU, as many as a light's footprint needs to fill the device;
         one on the CPU, whose cores are filled by pixels)."""
         self.plane_chunks = plane_chunks
@@ -732,6 +745,7 @@ class Renderer:
         self._launches: dict = {}
         self.replay = self.device.is_cuda  # (tests set it on a one-thread CPU Renderer)
         self._frame_memo = None  # (inputs, buffers, ops, light stats, setups) of the last replayed frame
+        self._gbuffer = None  # (camera key, geometry, (depth, normal, albedo)) of the CPU's last frame
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
@@ -750,6 +764,7 @@ class Renderer:
             self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._geometry = self._geometry_key(scene)
         self._maps.clear()
+        self._gbuffer = None
         self._setup_cache = {}
         self._launches = {}
 
@@ -813,12 +828,13 @@ class Renderer:
         return int(max(1, min(want, 32, planes // 8)))
 
     def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None, flat=False):
-        """``flat``: the kernel takes a one-dimensional launch of the rows' pixels."""
+        """``flat``: the kernel takes a one-dimensional launch of the rows' pixels.
+        ``make_inputs(x0, y0, band, rows)``: the inputs of the launch of one band of rows."""
         x0, y0, x1, y1 = rect
         h = y1 - y0
         w = x1 - x0
         if self._pool is None or h < 2 * self.threads:
-            wp.launch(kernel, dim=h * w if flat else (h, w), inputs=make_inputs(x0, y0, 0), device=self.device,
+            wp.launch(kernel, dim=h * w if flat else (h, w), inputs=make_inputs(x0, y0, 0, h), device=self.device,
                       block_dim=block_dim)
             return
         # more bands than threads: light volumes are uneven on screen
@@ -828,7 +844,7 @@ class Renderer:
         def run(b):
             ya, yb = edges[b], edges[b + 1]
             if yb > ya:
-                wp.launch(kernel, dim=(yb - ya) * w if flat else (yb - ya, w), inputs=make_inputs(x0, ya, b),
+                wp.launch(kernel, dim=(yb - ya) * w if flat else (yb - ya, w), inputs=make_inputs(x0, ya, b, yb - ya),
                           device=self.device, block_dim=block_dim)
 
         first = 0
@@ -900,7 +916,7 @@ class Renderer:
         normal = wp.empty((H, W), dtype=wp.vec3, device=dev)
         albedo = wp.empty((H, W), dtype=wp.vec3, device=dev)
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
-        self._launch_tiled(primary_rays, (0, 0, W, H), lambda ox, oy, band: [
+        self._launch_tiled(primary_rays, (0, 0, W, H), lambda ox, oy, band, rows: [
             view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
         return depth, normal, albedo
 
@@ -978,7 +994,8 @@ class Renderer:
         """Render one frame. ``stats`` adds per-plane fragment counters (a kernel variant);
         ``full`` forces every light through the kernel with all features compiled in;
         ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished; on a
-        GPU they are the Renderer's own buffers, overwritten by its next frame."""
+        GPU they are the Renderer's own buffers, overwritten by its next frame, and on either device
+        the depth layer is the one the next frames reuse while the camera and meshes stay."""
         t0 = time.perf_counter()
         sc = self.scene
         rs = sc.render
@@ -1004,15 +1021,26 @@ class Renderer:
                 _run_ops(m[2])
                 return self._result(t0, _layers(m[1]), to_host, planes, precision, [_copied(st) for st in m[3]])
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
+        # The primary rays depend on the camera and the meshes only: a frame that changes neither
+        # (a light's animation, a static scene) keeps the last frame's depth, normal and albedo.
+        seen_by = (keys[0], self._geometry)
         if replay:
             b = self._frame_buffers(W, H)
             depth, normal, albedo = b["depth"], b["normal"], b["albedo"]
             layers, counters, beauty = b["layers"], b["counters"], b["beauty"]
-            ops = [self._replay("primary", (view, self.mesh), primary_rays, (H, W), lambda: [
-                view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo]), layers, counters]
+            ops = [layers, counters]
+            if not (self.reuse_shadow_maps and b.get("seen_by") == seen_by):
+                ops.insert(0, self._replay("primary", (view, self.mesh), primary_rays, (H, W), lambda: [
+                    view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo]))
+                b["seen_by"] = seen_by if self.reuse_shadow_maps else None
             fog, surf, fill, shaded = b["fog"], b["surf"], b["fill"], b["shaded"]
         else:
-            depth, normal, albedo = self.primary(view)
+            g = self._gbuffer
+            if self.reuse_shadow_maps and g is not None and g[0] == seen_by:
+                depth, normal, albedo = g[1]
+            else:
+                depth, normal, albedo = self.primary(view)
+                self._gbuffer = (seen_by, (depth, normal, albedo)) if self.reuse_shadow_maps else None
             # one allocation (and one clear) for each pair of layers the lights accumulate into
             layers = wp.zeros((2, H, W), dtype=wp.vec3, device=dev)
             counters = wp.zeros((2, H, W), dtype=float, device=dev)
@@ -1043,9 +1071,9 @@ class Renderer:
             x0, y0, x1, y1 = fp.rect
 
             # called within this iteration only (a band's launch, or a launch being recorded)
-            def args(ox=x0, oy=y0, band=0):
+            def args(ox=x0, oy=y0, band=0, rows=y1 - y0):
                 return [view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
-                        partial, chunks, x1 - x0, y1 - y0]
+                        partial, chunks, x1 - x0, rows]
 
             dim = chunks * (y1 - y0) * (x1 - x0)
             sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
@@ -1082,20 +1110,25 @@ class Renderer:
                                     lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty] + fold))
             _run_ops(ops)
             # kept with the ops: the setups (their arrays live while the ops may be run)
-            self._frame_memo = None if memo_key is None else (memo_key, b, ops, light_stats, setups)
+            # (its replay needs no primary rays: the same camera and meshes)
+            kept_ops = [op for op in ops if op is not self._launches.get("primary", (None, None))[1]]
+            self._frame_memo = None if memo_key is None else (memo_key, b, kept_ops, light_stats, setups)
             return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
-        self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band: [
+        self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band, rows: [
             view, ox, oy, bg, sigma_t, fog, surf, depth, beauty] + fold)
+        depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
         return self._result(t0, (beauty, fog, surf, depth, fill, shaded), to_host, planes, precision, light_stats,
-                            kept=False)
+                            kept=(False, False, False, depth_kept, False, False))
 
     def _result(self, t0, layers: tuple, to_host: bool, planes: int, precision: str, light_stats,
-                kept: bool = True) -> RenderResult:
-        """The frame's result from its layers (beauty, fog, surface, depth, fill, shaded); ``kept``:
-        they are the Renderer's own buffers, which its next frame overwrites."""
+                kept=True) -> RenderResult:
+        """The frame's result from its layers (beauty, fog, surface, depth, fill, shaded); ``kept``
+        (for all layers, or a tuple of one per layer): they are the Renderer's own buffers, which
+        its later frames overwrite or reuse."""
         if to_host:
             # a CPU array's numpy() is a view: kept buffers are copied out
-            arrays = [a.numpy().copy() if kept and self.device.is_cpu else a.numpy() for a in layers]
+            keep = kept if isinstance(kept, tuple) else (kept,) * len(layers)
+            arrays = [a.numpy().copy() if k and self.device.is_cpu else a.numpy() for a, k in zip(layers, keep)]
         else:
             wp.synchronize_device(self.device)
             arrays = list(layers)

@@ -35,7 +35,7 @@ import numpy as np
 import warp as wp
 
 from .light import Uberlight
-from .precision import codegen_key, round_to, shader_ops
+from .precision import codegen_key, fclamp, round_to, shader_ops
 from .textures import NOISE_PERIOD, fetch, load_cookie, noise_texture, sample_bilinear
 
 MAX_BLOCKERS = 8  # blockers a light may carry (the full kernel loops over a runtime count)
@@ -593,13 +593,13 @@ def light_function(F: Features):
         # one point-sampled texld (clamp addressing) and the depth compare; an omni light's faces
         # are one atlas of six stacked faces, addressed by v' = (v + face) / 6 as the shader does
         n = lp.sm_res
-        i = wp.clamp(int(wp.floor(wp.clamp(u, -1.0, 2.0) * float(n))), 0, n - 1)
+        i = wp.clamp(int(wp.floor(fclamp(u, -1.0, 2.0) * float(n))), 0, n - 1)
         rows = n
         vv = v
         if face >= 0:
             rows = 6 * n
             vv = mul(add(v, float(face)), lp.sm_six)
-        j = wp.clamp(int(wp.floor(wp.clamp(vv, -1.0, 2.0) * float(rows))), 0, rows - 1)
+        j = wp.clamp(int(wp.floor(fclamp(vv, -1.0, 2.0) * float(rows))), 0, rows - 1)
         st = R(fetch(lp.shadow, j, i))
         return cmp(sub(st, dref), 1.0, 0.0)
 
@@ -623,8 +623,8 @@ def light_function(F: Features):
             # the texel indices are taken directly; clamping X first keeps the int conversion
             # defined and gives the taps that clamp addressing gives
             lim = float(3 * lp.sm_res)
-            ix = int(wp.floor(wp.clamp(X, -lim, lim)))
-            iy = int(wp.floor(wp.clamp(Y, -lim, lim)))
+            ix = int(wp.floor(fclamp(X, -lim, lim)))
+            iy = int(wp.floor(fclamp(Y, -lim, lim)))
             n = lp.sm_res
             if wp.static(F.footprint_bounds) and ix >= 0 and iy >= 0 and ix < n and iy < n:
                 # Away from a shadow's edge the four taps agree: the reference depth on one side

@@ -106,3 +106,48 @@ def test_two_equal_chunked_lights_both_count(replay):
     assert np.abs(got.fog - want.fog).max() <= 2e-6 * want.fog.max()
     assert np.abs(got.fog - 2.0 * one.fog).max() <= 1e-5 * want.fog.max()
     assert one.fog.max() > 0.0
+
+
+@pytest.mark.parametrize("replay", [False, True])
+def test_kept_primary_rays_follow_the_camera_and_meshes(replay):
+    """A frame that changes neither the camera nor the meshes keeps the last frame's depth, normal
+    and albedo (no primary rays), and only then: a moved camera or a mesh taken away shows in the
+    very next frame as a fresh Renderer renders it, and a caller's edit of a returned depth layer
+    does not reach the kept one."""
+    sc = small(fv.load_scene(scene_path("lantern_omni")), 64, 36)
+    R = Renderer(sc, threads=1)
+    R.replay = replay
+    traced = []
+    real = R.primary
+    R.primary = lambda *a: (traced.append(1), real(*a))[1]
+    real_replay = R._replay
+    R._replay = lambda name, *a, **k: (traced.append(1) if name == "primary" else None, real_replay(name, *a, **k))[1]
+
+    def check(scene):
+        R.set_scene(scene)
+        got = R.render(planes=32)
+        want = Renderer(scene, threads=1).render(planes=32)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.depth, want.depth)
+        return got
+
+    def rays():  # frames that traced primary rays so far (either path)
+        return len(traced)
+
+    first = check(sc)
+    n = rays()
+    assert n == 1
+    first.depth[:] = 0.0  # the caller's copy
+    light = sc.lights[0]
+    moved = sc.replace(lights=[light.replace(intensity=0.5 * light.intensity)])
+    check(moved)
+    assert rays() == n  # a light's change keeps them
+    cam = sc.camera
+    turned = moved.replace(camera=cam.replace(look_at=tuple(np.asarray(cam.look_at) + [0.4, 0.0, 0.0])))
+    check(turned)
+    assert rays() == n + 1
+    check(turned.replace(meshes=turned.meshes[1:]))
+    assert rays() == n + 2
+    every = Renderer(sc, threads=1, reuse_shadow_maps=False)
+    every.replay = replay
+    r1, r2 = every.render(planes=16), every.render(planes=16)
+    assert np.array_equal(r1.beauty, r2.beauty)
