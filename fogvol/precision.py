@@ -223,6 +223,14 @@ def warp_rounder(precision: str, mode: str = "nearest"):
 def exp2(x: float) -> float: ...
 
 
+# fp32's mad and dp3 as fused multiply-adds, one rounding each: a GPU's compiler fuses them anyway
+# (fuse_fp), but a CPU's keeps Warp's separate statements a*b and +c as two instructions. Fused by
+# hand, not by -ffp-contract=fast, so that every kernel variant rounds alike (the specialized and
+# the all-features kernels give images equal bit for bit). 4% off lantern_omni's CPU frame.
+@wp.func_native("return ::fmaf(a, b, c);")
+def fma(a: float, b: float, c: float) -> float: ...
+
+
 # min and max as one instruction on a CPU too: Warp's own return the other operand when one is
 # NaN, a compare, a NaN test and two selects on the host (four instructions where minss is one, a
 # dozen a fragment). These return b when either is NaN (x86's minss, maxss): the same value
@@ -321,8 +329,12 @@ class ShaderOps:
         def mul(a: float, b: float):
             return R(a * b)
 
+        fused = precision == "fp32"
+
         @wp.func(inline=True)
         def mad(a: float, b: float, c: float):
+            if wp.static(fused):
+                return fma(a, b, c)
             return R(a * b + c)
 
         # the rounded precisions round exact results (see rcp_hw)
@@ -384,6 +396,8 @@ class ShaderOps:
 
         @wp.func(inline=True)
         def dp3(a: wp.vec3, b: wp.vec3):
+            if wp.static(fused):
+                return fma(a[0], b[0], fma(a[1], b[1], a[2] * b[2]))
             return R(wp.dot(a, b))
 
         @wp.func(inline=True)
