@@ -27,7 +27,7 @@ import warp as wp
 
 from . import planes as PL
 from .light import Uberlight
-from .precision import codegen_key, fclamp, fmax, round_to, shader_ops
+from .precision import codegen_key, fclamp, fma, fmax, round_to, shader_ops
 from .scene import Scene
 from .shadow import build_shadow_map
 from .textures import fetch
@@ -98,10 +98,12 @@ def slab(sigma_t: float, ds: float):
     # Below x = 1/4 both come from one series, (1 - e^-x) / x = 1 - x/2 + x^2/6 - ..., cut after
     # x^5 (relative error < 5e-8, below fp32's rounding): no exponential, no division, and no
     # cancellation in 1 - T (whose relative error ~1e-7 / x the division would pass on to w).
+    # Horner's steps, the plane samples and the compositing are fused multiply-adds, as a GPU's
+    # compiler makes them and a CPU's does not (precision.fma): 6% off lantern_omni's CPU frame.
     x = sigma_t * ds
     if x < 0.25:
-        p = 1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0 - x * (1.0 / 720.0)))))
-        return wp.vec2(1.0 - x * p, ds * p)
+        p = fma(-x, fma(-x, fma(-x, fma(-x, fma(-x, 1.0 / 720.0, 1.0 / 120.0), 1.0 / 24.0), 1.0 / 6.0), 0.5), 1.0)
+        return wp.vec2(fma(-x, p, 1.0), ds * p)
     T = wp.exp(-x)
     return wp.vec2(T, ds * (1.0 - T) / x)
 
@@ -110,7 +112,7 @@ def slab(sigma_t: float, ds: float):
 def plane_sample(bounds: wp.array(dtype=float), k: int, j: float):
     # the view depth plane k samples: bounds[k] + j (bounds[k+1] - bounds[k])
     b0 = fetch(bounds, k)
-    return b0 + j * (fetch(bounds, k + 1) - b0)
+    return fma(j, fetch(bounds, k + 1) - b0, b0)
 
 
 @wp.func(inline=True)
@@ -135,7 +137,7 @@ def slab_start(bounds: wp.array(dtype=float), k: int, j: float):
     # ~ (1/2 - j) sigma_t ds that does not average out.) bounds carries one extrapolated entry
     # past the last plane; j = 1/2 gives bounds[k] exactly.
     b0 = fetch(bounds, k)
-    return fmax(b0 + (j - 0.5) * (fetch(bounds, k + 1) - b0), 0.0)
+    return fmax(fma(j - 0.5, fetch(bounds, k + 1) - b0, b0), 0.0)
 
 
 @wp.func(inline=True)
@@ -486,7 +488,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 E = light(P, lp)
                 C = C * T
                 if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
-                    C = C + in_scatter(E, P, dir_u, fr, parallel) * w
+                    L = in_scatter(E, P, dir_u, fr, parallel)  # C + L w, fused (see precision.fma)
+                    C = wp.vec3(fma(L[0], w, C[0]), fma(L[1], w, C[1]), fma(L[2], w, C[2]))
             C = C * wp.exp(-fr.sigma_t * lr * slab_start(bounds, c_lo, j))
             if wp.static(chunked):
                 partial[c, ty_, tx_] = C
