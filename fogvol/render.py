@@ -325,7 +325,8 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         if wp.static(F.cpu and not chunked):
             # Strips of STRIP rows, taken column by column: a CPU thread runs its pixels one after
             # another, and a pixel's 128 samples touch as many cache lines of a shadow map; the
-            # previous column's lines are then still cached, where a whole row's are not
+            # previous column's lines are then still cached, where a whole row's are not (3% off
+            # lantern_omni's CPU frame; 4 or 16 rows did the same)
             strip = width * STRIP
             sb = i / strip
             q = i - sb * strip
@@ -748,7 +749,7 @@ class Renderer:
         self._launches: dict = {}
         self.replay = self.device.is_cuda  # (tests set it on a one-thread CPU Renderer)
         self._frame_memo = None  # (inputs, buffers, ops, light stats, setups) of the last replayed frame
-        self._gbuffer = None  # (camera key, geometry, (depth, normal, albedo)) of the CPU's last frame
+        self._gbuffer = None  # ((camera key, geometry), (depth, normal, albedo)) of the CPU's last frame
         self.bands = self.threads * 8 if self._pool is not None else 1
 
     @staticmethod
