@@ -1033,7 +1033,8 @@ class Renderer:
             depth, normal, albedo = b["depth"], b["normal"], b["albedo"]
             layers, counters, beauty = b["layers"], b["counters"], b["beauty"]
             ops = [layers, counters]
-            if not (self.reuse_shadow_maps and b.get("seen_by") == seen_by):
+            traced = not (self.reuse_shadow_maps and b.get("seen_by") == seen_by)
+            if traced:  # ops[0]
                 ops.insert(0, self._replay("primary", (view, self.mesh), primary_rays, (H, W), lambda: [
                     view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo]))
                 b["seen_by"] = seen_by if self.reuse_shadow_maps else None
@@ -1114,8 +1115,9 @@ class Renderer:
                                     lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty] + fold))
             _run_ops(ops)
             # kept with the ops: the setups (their arrays live while the ops may be run)
-            # (its replay needs no primary rays: the same camera and meshes)
-            kept_ops = [op for op in ops if op is not self._launches.get("primary", (None, None))[1]]
+            # (its replay needs no primary rays: the same camera and meshes; a memo_key means no
+            # flush() cleared the ops, so a traced frame's first op is still its primary launch)
+            kept_ops = ops[1:] if traced else ops
             self._frame_memo = None if memo_key is None else (memo_key, b, kept_ops, light_stats, setups)
             return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
         self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band, rows: [
