@@ -21,6 +21,8 @@ def test_background_seen_through_the_fog(replay):
         R.replay = replay  # the GPU's path: kept buffers and recorded launches
         frames.append(R.render(planes=24))
     black, got = frames
+    R.set_scene(sc)  # the background turned black again in a Renderer that drew it coloured
+    assert np.array_equal(R.render(planes=24).beauty, black.beauty)
     assert np.array_equal(black.beauty, black.fog + black.surface)
     cam = sc.camera
     far = black.depth >= cam.far
