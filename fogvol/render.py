@@ -225,7 +225,7 @@ def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, f
 @wp.kernel(enable_backward=False, module="unique")
 def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float, fog: wp.array2d(dtype=wp.vec3),
               surf: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float), beauty: wp.array2d(dtype=wp.vec3),
-              partial: wp.array3d(dtype=wp.vec3), chunks: int, rect: wp.vec4i, lit_background: int):
+              partial: wp.array3d(dtype=wp.vec3), chunks: int, rect: wp.vec4i):
     # ``partial``: the chunks of the frame's last light when it is chunked (else chunks = 0), summed
     # here as add_partials would sum them, which saves that light a launch (a small light's cost
     # on a GPU is mostly fixed); rect = (x0, y0, width, height) of its footprint
@@ -244,7 +244,8 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
     c = f + surf[py, px]
     # the background lies beyond the far plane, seen through the fog; a black one adds nothing
     # (skipping its exponential takes lantern_omni's one-core composite from 5.8 to 3.7 ms)
-    if lit_background != 0 and depth[py, px] >= view.far:
+    lit = background[0] != 0.0 or background[1] != 0.0 or background[2] != 0.0
+    if lit and depth[py, px] >= view.far:
         sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
         sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
         lr = wp.sqrt(sx * sx + sy * sy + 1.0)
@@ -1107,7 +1108,6 @@ class Renderer:
                 st.fragments_rasterized = int(st.per_plane_rasterized.sum())
                 st.fragments_shaded = int(st.per_plane_shaded.sum())
         bg = wp.vec3(*rs.background)
-        lit = int(any(c != 0.0 for c in rs.background))
         sigma_t = float(sc.medium.sigma_t)
         fold = [self._no_partial, 0, wp.vec4i(0)]
         if folded is not None:
@@ -1115,7 +1115,7 @@ class Renderer:
             fold = [folded[8], folded[7], wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
         if replay:
             ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b, folded), composite, (H, W),
-                                    lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty] + fold + [lit]))
+                                    lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty] + fold))
             _run_ops(ops)
             # kept with the ops: the setups (their arrays live while the ops may be run)
             # (its replay needs no primary rays: the same camera and meshes; a memo_key means no
@@ -1124,7 +1124,7 @@ class Renderer:
             self._frame_memo = None if memo_key is None else (memo_key, b, kept_ops, light_stats, setups)
             return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
         self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band, rows: [
-            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty] + fold + [lit])
+            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty] + fold)
         depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
         return self._result(t0, (beauty, fog, surf, depth, fill, shaded), to_host, planes, precision, light_stats,
                             kept=(False, False, False, depth_kept, False, False))
