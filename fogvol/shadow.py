@@ -34,12 +34,13 @@ class ShadowMapData:
     device_bounds: object = None  # see bounds()
 
     def bounds(self, pool=None, bands: int = 1):
-        """(faces * res, res) (min, max) of every texel's 2x2 filter footprint, its faces stacked as
-        the filter addresses them; built on first use and kept with the map (only fp32's integer
-        texel addressing reads it). On the CPU, ``pool`` runs ``bands`` row bands concurrently."""
+        """(faces * res, res) bounds of every texel's 2x2 filter footprint, its faces stacked as
+        the filter addresses them, packed (see pack_bounds; unpack_bounds gives (lo, hi) with lo <=
+        min and hi >= max); built on first use and kept with the map (only fp32's integer texel
+        addressing reads it). On the CPU, ``pool`` runs ``bands`` row bands concurrently."""
         if self.device_bounds is None:
             d = self.device_depth
-            out = wp.empty((d.shape[0] * d.shape[1], d.shape[2]), dtype=wp.vec2, device=d.device)
+            out = wp.empty((d.shape[0] * d.shape[1], d.shape[2]), dtype=wp.uint32, device=d.device)
             _in_bands(_footprint_bounds, d.shape, [d, out], d.device, pool, bands)
             self.device_bounds = out
         return self.device_bounds
@@ -110,8 +111,34 @@ def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, sh
     depth[f, j, i] = value
 
 
+# A footprint's bounds in one 32-bit word: its min rounded down and its max rounded up to bfloat16
+# (a float's upper 16 bits), so that they still bound it; the shadow filter's early outs stay exact
+# and merely fall through to the four taps where the reference depth lies within the rounding
+# (2^-8 relative) of a bound. Half the bytes of two floats: a cube map's bounds were 12 MiB, more
+# than this CPU's last-level cache, and their load a fifth of lantern_omni's plane loop.
+@wp.func_native("""
+uint32_t a, b;
+memcpy(&a, &lo, 4);
+memcpy(&b, &hi, 4);
+a = (a & 0x80000000u) ? (((a & 0x7fffffffu) + 0xffffu) | 0x80000000u) : a;
+b = (b & 0x80000000u) ? b : b + 0xffffu;
+return (a >> 16) | (b & 0xffff0000u);
+""")
+def pack_bounds(lo: float, hi: float) -> wp.uint32: ...
+
+
+@wp.func_native("""
+const uint32_t a = bits << 16, b = bits & 0xffff0000u;
+float lo, hi;
+memcpy(&lo, &a, 4);
+memcpy(&hi, &b, 4);
+return wp::vec2(lo, hi);
+""")
+def unpack_bounds(bits: wp.uint32) -> wp.vec2: ...
+
+
 @wp.kernel(enable_backward=False, module="unique")
-def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.vec2), j0: int):
+def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.uint32), j0: int):
     # the texels a bilinear filter at (i, j) reads, clamped to the face as its taps are: where the
     # reference depth lies below their min or above their max, all four compares agree
     f, jj, i = wp.tid()
@@ -123,7 +150,7 @@ def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.v
     b = depth[f, j, i1]
     c = depth[f, j1, i]
     d = depth[f, j1, i1]
-    out[f * n + j, i] = wp.vec2(wp.min(wp.min(a, b), wp.min(c, d)), wp.max(wp.max(a, b), wp.max(c, d)))
+    out[f * n + j, i] = pack_bounds(wp.min(wp.min(a, b), wp.min(c, d)), wp.max(wp.max(a, b), wp.max(c, d)))
 
 
 def _in_bands(kernel, dim, inputs, device, pool, bands, tail=()):

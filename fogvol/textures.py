@@ -48,6 +48,10 @@ def fetch(a: wp.array2d(dtype=wp.vec3), j: int, i: int) -> wp.vec3: ...  # noqa:
 def fetch(a: wp.array2d(dtype=wp.vec2), j: int, i: int) -> wp.vec2: ...  # noqa: F811
 
 
+@wp.func_native(_FETCH_2D)
+def fetch(a: wp.array2d(dtype=wp.uint32), j: int, i: int) -> wp.uint32: ...  # noqa: F811
+
+
 @wp.func_native(_FETCH_1D)
 def fetch(a: wp.array(dtype=float), i: int) -> float: ...  # noqa: F811
 

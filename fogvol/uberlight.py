@@ -36,6 +36,7 @@ import warp as wp
 
 from .light import Uberlight
 from .precision import codegen_key, fclamp, round_to, shader_ops
+from .shadow import unpack_bounds
 from .textures import NOISE_PERIOD, fetch, load_cookie, noise_texture, sample_bilinear
 
 MAX_BLOCKERS = 8  # blockers a light may carry (the full kernel loops over a runtime count)
@@ -249,7 +250,7 @@ class LightParams:
     cookie: wp.array2d(dtype=wp.vec3)
     noise: wp.array2d(dtype=float)
     shadow: wp.array2d(dtype=float)  # (faces * res, res): an omni light's six faces stacked
-    shadow_bounds: wp.array2d(dtype=wp.vec2)  # (min, max) of each texel's filter footprint, stacked alike
+    shadow_bounds: wp.array2d(dtype=wp.uint32)  # each texel's filter footprint's bounds (shadow.pack_bounds), stacked alike
     blockers: wp.array(dtype=BlockerParams)
 
 
@@ -489,7 +490,7 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     bounds = tex.get("shadow_bounds")
     if bounds is None:
         p.shadow_bounds = _kept(("no bounds", str(device)), cache,
-                                lambda: wp.zeros((1, 1), dtype=wp.vec2, device=device))
+                                lambda: wp.zeros((1, 1), dtype=wp.uint32, device=device))
     else:
         p.shadow_bounds = bounds if bounds.device == wp.get_device(device) else bounds.to(device)
     rnd = lambda v: tuple(float(x) for x in round_to(np.asarray(v, np.float64), f.precision, f.rounding))  # noqa: E731
@@ -633,7 +634,7 @@ def light_function(F: Features):
                 row = iy
                 if face >= 0:
                     row = row + face * n
-                b = fetch(lp.shadow_bounds, row, ix)
+                b = unpack_bounds(fetch(lp.shadow_bounds, row, ix))
                 if sub(b[0], dref) >= 0.0:
                     return 1.0
                 if sub(b[1], dref) < 0.0:
