@@ -834,9 +834,10 @@ class Renderer:
         want = self.device.sm_count * CHUNK_THREADS_PER_SM // pixels
         return int(max(1, min(want, 32, planes // 8)))
 
-    def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None, flat=False):
+    def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None, flat=False, bands=None):
         """``flat``: the kernel takes a one-dimensional launch of the rows' pixels.
-        ``make_inputs(x0, y0, band, rows)``: the inputs of the launch of one band of rows."""
+        ``make_inputs(x0, y0, band, rows)``: the inputs of the launch of one band of rows.
+        ``bands``: how many (default: self.bands, more than threads, for uneven work)."""
         x0, y0, x1, y1 = rect
         h = y1 - y0
         w = x1 - x0
@@ -845,7 +846,7 @@ class Renderer:
                       block_dim=block_dim)
             return
         # more bands than threads: light volumes are uneven on screen
-        bands = min(h, self.bands)
+        bands = min(h, bands or self.bands)
         edges = np.linspace(y0, y1, bands + 1).astype(int)
 
         def run(b):
@@ -1123,8 +1124,10 @@ class Renderer:
             kept_ops = ops[1:] if traced else ops
             self._frame_memo = None if memo_key is None else (memo_key, b, kept_ops, light_stats, setups)
             return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
+        # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
+        # under the GIL) would otherwise be a good part of the work
         self._launch_tiled(composite, (0, 0, W, H), lambda ox, oy, band, rows: [
-            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty] + fold)
+            view, ox, oy, bg, sigma_t, fog, surf, depth, beauty] + fold, bands=self.threads)
         depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
         return self._result(t0, (beauty, fog, surf, depth, fill, shaded), to_host, planes, precision, light_stats,
                             kept=(False, False, False, depth_kept, False, False))
