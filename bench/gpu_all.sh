@@ -3,6 +3,8 @@
 #   sh bench/gpu_all.sh tune [BASE]   launch settings (gpu_tune.py) here, and the default one of the
 #                                     tree BASE (a `git archive` of an earlier commit), side by side
 #   sh bench/gpu_all.sh perf          perf.py's tables, then its sweep
+#   sh bench/gpu_all.sh ab TREE...    a small light's cost (gpu_ab.py) in this tree and each TREE
+#                                     (git archives of other commits' fogvol/), in two rounds of turns
 # Results go to $OUT (the device tool's folder), else out/gpu.
 set -e
 OUT=${OUT:-out/gpu}
@@ -22,12 +24,28 @@ tune)
     fi
     python3 bench/gpu_tune.py --device cuda:0 --settings "${SETTINGS:-default,regs72,regs64}" --json "$OUT/tune.json"
     ;;
+ab)
+    shift
+    for t in "$@"; do
+        if [ ! -d "$t/fogvol" ] || [ "$(cd "$t" && pwd)" = "$(pwd)" ]; then
+            echo "gpu_all.sh: each TREE must be another tree holding fogvol/ (git archive COMMIT fogvol)" >&2
+            exit 2
+        fi
+        rm -rf "$t/bench" "$t/scenes" && cp -r bench scenes "$t/"
+    done
+    for round in 1 2; do
+        python3 bench/gpu_ab.py --label "this tree" --json "$OUT/ab_this_$round.json"
+        for t in "$@"; do
+            (cd "$t" && python3 bench/gpu_ab.py --label "$t" --json "$OUT/ab_$(basename "$t")_$round.json")
+        done
+    done
+    ;;
 perf)
     python3 bench/perf.py --device cuda:0 --json "$OUT/perf_h100.json"
     python3 bench/perf.py --device cuda:0 --sweep --json "$OUT/sweep_h100.json"
     ;;
 *)
-    echo "usage: sh bench/gpu_all.sh tune [BASE] | perf" >&2
+    echo "usage: sh bench/gpu_all.sh tune [BASE] | perf | ab TREE..." >&2
     exit 2
     ;;
 esac

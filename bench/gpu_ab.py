@@ -1,0 +1,55 @@
+"""A small light's cost on a GPU, for trees compared side by side (sh bench/gpu_all.sh ab TREE...):
+perf.py's coverage case at 640x360/128 (the ~10% and ~100% plain spot: the frame with the light
+minus the frame without it, and the GPU time of the light's kernel, CUDA events) and the ~10%
+light's kernel with forced chunk counts.
+
+    python bench/gpu_ab.py --label NAME [--device cuda:0] [--json PATH]
+
+The tree timed is the one this file lies in (bench/_common.py puts its root first on the path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import warp as wp
+
+from _common import table
+from perf import coverage_case, coverage_scene, light_kernel_ms
+
+from fogvol.render import Renderer
+
+CHUNKS = (None, 6, 9, 12, 16, 24)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--label", required=True)
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    cov = coverage_case(args.device, None, (640, 360), 128)
+    small, full = ([x if x is not None else 0.0 for x in cov[k]] for k in ("10%", "100%"))
+    forced = {}
+    for chunks in CHUNKS:
+        R = Renderer(coverage_scene((640, 360), 0.23), device=args.device, plane_chunks=chunks)
+        R.render(planes=128, to_host=False)
+        used = R._chunks_for(R.render(planes=128, to_host=False).lights[0].rect, 128)
+        forced["auto" if chunks is None else str(chunks)] = (used, light_kernel_ms(R, 128, repeats=15) * 1e3)
+        R.close()
+    row = [args.label, f"{small[0] * 1e6:.1f} / {full[0] * 1e6:.1f} ({small[0] / full[0]:.0%})",
+           f"{small[3] * 1e3:.1f} / {full[3] * 1e3:.1f} ({small[3] / max(full[3], 1e-12):.0%})"]
+    row += [f"{us:.1f} ({used})" for used, us in forced.values()]
+    print(table([row], ["tree", "640x360 frame us 10%/100%", "kernel us 10%/100%"]
+                + [f"10% kernel, chunks {k}" for k in forced]), flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(dict(device=wp.get_device(args.device).name, label=args.label,
+                           frame_us={"10%": small[0] * 1e6, "100%": full[0] * 1e6},
+                           kernel_us={"10%": small[3] * 1e3, "100%": full[3] * 1e3},
+                           forced_chunks_kernel_us={k: dict(used=u, us=t) for k, (u, t) in forced.items()}), fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
