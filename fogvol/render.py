@@ -31,8 +31,8 @@ from .precision import codegen_key, fclamp, fma, fmax, round_to, shader_ops
 from .scene import Scene
 from .shadow import build_shadow_map
 from .textures import fetch
-from .uberlight import (LIMITS, LightParams, features_of, light_constants, light_function, to_params,
-                        Features)
+from .uberlight import (LIMITS, LightParams, bounds_block, features_of, light_constants, light_function,
+                        to_params, Features)
 
 LOG2E = 1.0 / math.log(2.0)
 REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
@@ -980,7 +980,7 @@ class Renderer:
                 F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full, cpu=self.device.is_cpu)
                 sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
                 if sm is not None and F.footprint_bounds:
-                    sm.bounds(self._pool, self.bands)  # kept with the map; light_constants reads it
+                    sm.bounds(bounds_block(F), self._pool, self.bands)  # kept with the map; light_constants reads it
                 lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
                 fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
                 chunks = self._chunks_for(fp.rect, planes)

@@ -12,7 +12,7 @@ A texel with no hit stores 3e38 (never in shadow; fp24 reads it as its largest v
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
@@ -31,19 +31,23 @@ class ShadowMapData:
     slope: float  # depth bias per unit depth (footprint of a texel, radial maps)
     offset: float  # depth bias independent of depth (parallel maps)
     footprint: tuple  # texel footprint (per unit depth, constant) for the surfaces' normal offset
-    device_bounds: object = None  # see bounds()
+    device_bounds: dict = field(default_factory=dict)  # block -> its bounds (see bounds())
 
-    def bounds(self, pool=None, bands: int = 1):
-        """(faces * res, res) bounds of every texel's 2x2 filter footprint, its faces stacked as
-        the filter addresses them, packed (see pack_bounds; unpack_bounds gives (lo, hi) with lo <=
-        min and hi >= max); built on first use and kept with the map (only fp32's integer texel
-        addressing reads it). On the CPU, ``pool`` runs ``bands`` row bands concurrently."""
-        if self.device_bounds is None:
+    def bounds(self, block: int = 1, pool=None, bands: int = 1):
+        """Bounds of the 2x2 filter footprints, per block of ``block`` x ``block`` footprints: those
+        whose first texel lies in block (i, j) of a face read texels block i .. block i + block
+        (clamped to the face) across and as many down. (faces * m, m) words, m = ceil(res / block),
+        the faces stacked as the filter addresses them, each packed by pack_bounds (unpack_bounds
+        gives (lo, hi), lo <= the texels' min and hi >= their max). Built on first use and kept with
+        the map (only fp32's integer texel addressing reads it). On the CPU, ``pool`` runs
+        ``bands`` row bands concurrently."""
+        if block not in self.device_bounds:
             d = self.device_depth
-            out = wp.empty((d.shape[0] * d.shape[1], d.shape[2]), dtype=wp.uint32, device=d.device)
-            _in_bands(_footprint_bounds, d.shape, [d, out], d.device, pool, bands)
-            self.device_bounds = out
-        return self.device_bounds
+            m = -(-d.shape[1] // block)
+            out = wp.empty((d.shape[0] * m, m), dtype=wp.uint32, device=d.device)
+            _in_bands(_footprint_bounds, (d.shape[0], m, m), [d, out], d.device, pool, bands, tail=[block])
+            self.device_bounds[block] = out
+        return self.device_bounds[block]
 
 
 def map_geometry(light: Uberlight):
@@ -138,19 +142,22 @@ def unpack_bounds(bits: wp.uint32) -> wp.vec2: ...
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.uint32), j0: int):
-    # the texels a bilinear filter at (i, j) reads, clamped to the face as its taps are: where the
-    # reference depth lies below their min or above their max, all four compares agree
+def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.uint32), j0: int, block: int):
+    # the texels the bilinear filters of one block read, clamped to the face as their taps are:
+    # where the reference depth lies below their min or above their max, all four compares of
+    # each of those filters agree
     f, jj, i = wp.tid()
     j = jj + j0
     n = depth.shape[1]
-    i1 = wp.min(i + 1, n - 1)
-    j1 = wp.min(j + 1, n - 1)
-    a = depth[f, j, i]
-    b = depth[f, j, i1]
-    c = depth[f, j1, i]
-    d = depth[f, j1, i1]
-    out[f * n + j, i] = pack_bounds(wp.min(wp.min(a, b), wp.min(c, d)), wp.max(wp.max(a, b), wp.max(c, d)))
+    m = (n + block - 1) / block
+    lo = depth[f, j * block, i * block]
+    hi = lo
+    for dj in range(block + 1):
+        for di in range(block + 1):
+            v = depth[f, wp.min(j * block + dj, n - 1), wp.min(i * block + di, n - 1)]
+            lo = wp.min(lo, v)
+            hi = wp.max(hi, v)
+    out[f * m + j, i] = pack_bounds(lo, hi)
 
 
 def _in_bands(kernel, dim, inputs, device, pool, bands, tail=()):

@@ -149,6 +149,18 @@ def features_from_name(name: str) -> tuple[Features, bool]:
 # On an H100 it saves lantern_omni 0.4%; for spots too, it ran the shadowless coverage spot 12%
 # faster but dusty_room 2% slower (bench/gpu_tune.py).
 FOOTPRINT_BOUNDS = ("omni",)
+# The bounds' block on a CPU: 4x4 footprints share one word (ShadowMapData.bounds), so that a cube
+# map's 6x512^2 texels need 0.4 MB of bounds, which stay cached beside two cores' other data, where
+# one word per footprint (6.3 MB) was evicted: lantern_omni's two-core frame 2.3% faster (one core
+# 1%), though fewer fragments are decided by them (blocks of 2 or 8: 1.5% and 1%; both sizes
+# checked in turn, 4x4 first then 1x1: slower than 4x4 alone). A GPU's 50 MB L2 keeps one per
+# footprint.
+BOUNDS_BLOCK_SHIFT_CPU = 2
+
+
+def bounds_block(F: Features) -> int:
+    """Footprints per side of a block of the shadow map's bounds that F's filter reads."""
+    return 1 << BOUNDS_BLOCK_SHIFT_CPU if F.cpu else 1
 
 
 def falloff_power(light: Uberlight, precision: str) -> int:
@@ -381,7 +393,8 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
         noise=_NOISE() if light.noiseamp > 0 or features.full else _GREY,
         shadow=(shadow_map.device_depth if shadow_map.depth is None else shadow_map.depth)
         if shadow_map is not None else _NO_SHADOW,
-        shadow_bounds=shadow_map.bounds() if shadow_map is not None and features.footprint_bounds else None,
+        shadow_bounds=shadow_map.bounds(bounds_block(features))
+        if shadow_map is not None and features.footprint_bounds else None,
     )
     blockers = []
     for blk in light.blockers:
@@ -631,10 +644,11 @@ def light_function(F: Features):
                 # Away from a shadow's edge the four taps agree: the reference depth on one side
                 # of their min and max decides all four compares (subtraction is monotonic), and
                 # the filter of four equal values is that value, exactly
-                row = iy
+                shift = int(wp.static(BOUNDS_BLOCK_SHIFT_CPU if F.cpu else 0))
+                row = iy >> shift
                 if face >= 0:
-                    row = row + face * n
-                b = unpack_bounds(fetch(lp.shadow_bounds, row, ix))
+                    row = row + face * ((n + wp.static(bounds_block(F) - 1)) >> shift)
+                b = unpack_bounds(fetch(lp.shadow_bounds, row, ix >> shift))
                 if sub(b[0], dref) >= 0.0:
                     return 1.0
                 if sub(b[1], dref) < 0.0:

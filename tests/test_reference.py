@@ -116,9 +116,10 @@ def test_footprint_bounds_leave_the_image_unchanged(name, monkeypatch):
     assert all(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None and s[2].shadow != "none")
     assert np.array_equal(got.beauty, plain.beauty) and np.array_equal(got.fog, plain.fog)
 
-    def all_lit(self, *pool_and_bands):
+    def all_lit(self, block=1, *pool_and_bands):
         d = self.device_depth  # both bounds 2^127 (bfloat16 0x7f00), above every reference depth
-        return wp.full((d.shape[0] * d.shape[1], d.shape[2]), 0x7F007F00, dtype=wp.uint32, device=d.device)
+        m = -(-d.shape[1] // block)
+        return wp.full((d.shape[0] * m, m), 0x7F007F00, dtype=wp.uint32, device=d.device)
 
     monkeypatch.setattr(ShadowMapData, "bounds", all_lit)
     assert not np.array_equal(Renderer(sc).render(planes=48).fog, plain.fog)
@@ -141,31 +142,39 @@ def test_gpu_variant_equals_cpu_variant(name, monkeypatch):
     assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog)
 
 
-def test_footprint_bounds_are_the_clamped_two_by_two_extremes():
-    """Each texel's word holds its 2x2 footprint's min rounded down and max rounded up to bfloat16
-    (a float's upper 16 bits): bounds that still hold, within one bfloat16 step, and exact where
-    the extreme is a bfloat16 (here 2.5, 0, -4 and the map's no-hit 3e38 rounded up)."""
+@pytest.mark.parametrize("block", [1, 2, 4])
+def test_footprint_bounds_are_the_clamped_two_by_two_extremes(block):
+    """Each block of footprints' word holds the min of the texels their filters read rounded down
+    and the max rounded up to bfloat16 (a float's upper 16 bits): bounds that still hold, within
+    one bfloat16 step, exact where the extremes are bfloat16 values (the first face), and the
+    map's no-hit 3e38 rounded up to a finite bound. Five texels a side: the last block of 2 or 4
+    is clamped."""
     rng = np.random.default_rng(11)
     d = rng.uniform(-10, 10, (3, 5, 5)).astype(np.float32)
-    d[0, :2, :2] = 2.5
-    d[1, 3:, 3:] = 0.0
-    d[2, :2, :] = -4.0
-    d[2, 4, 4] = 3.0e38
+    d[0] = (d[0].view(np.uint32) & np.uint32(0xFFFF0000)).view(np.float32)  # bfloat16 values
+    d[0, 0, 0] = 0.0
+    d[1, 2, 2] = 3.0e38
     sm = ShadowMapData(depth=None, device_depth=wp.array(d, dtype=float), mapping=(0, 0, 0, 0), resolution=5,
                        slope=0.0, offset=0.0, footprint=(0.0, 0.0))
-    bits = sm.bounds().numpy().reshape(3, 5, 5).astype(np.uint32)
+    m = -(-5 // block)
+    bits = sm.bounds(block).numpy().reshape(3, m, m).astype(np.uint32)
     lo = (bits << np.uint32(16)).view(np.float32).astype(np.float64)
     hi = (bits & np.uint32(0xFFFF0000)).view(np.float32).astype(np.float64)
-    p = np.concatenate([d, d[:, :, -1:]], axis=2)
-    p = np.concatenate([p, p[:, -1:, :]], axis=1)  # the clamped taps of the last row and column
-    quad = np.stack([p[:, :-1, :-1], p[:, :-1, 1:], p[:, 1:, :-1], p[:, 1:, 1:]]).astype(np.float64)
-    mn, mx = quad.min(axis=0), quad.max(axis=0)
+    mn, mx, step = (np.empty((3, m, m)) for _ in range(3))
+    for j in range(m):
+        for i in range(m):
+            # the footprints of block (i, j) start at texels block i .. block i + block - 1 (those
+            # on the face) and each reads its texel and the next, clamped to the face
+            t = d[:, j * block:min(j * block + block + 1, 5), i * block:min(i * block + block + 1, 5)]
+            t = t.reshape(3, -1).astype(np.float64)
+            mn[:, j, i], mx[:, j, i] = t.min(axis=1), t.max(axis=1)
+            step[:, j, i] = 2.0 ** (np.floor(np.log2(np.maximum(np.abs(t), 1e-30))) - 7).max(axis=1)
     assert np.all(lo <= mn) and np.all(hi >= mx)
-    step = 2.0 ** (np.floor(np.log2(np.maximum(np.abs(quad), 1e-30))) - 7)  # a bfloat16 step at each tap
-    assert np.all(mn - lo < step.max(axis=0)) and np.all(hi - mx < step.max(axis=0))
-    assert lo[0, 0, 0] == 2.5 and hi[0, 0, 0] == 2.5 and lo[1, 4, 4] == 0.0 and hi[1, 4, 4] == 0.0
-    assert lo[2, 0, 2] == -4.0 and hi[2, 0, 2] == -4.0 and 3.0e38 < hi[2, 4, 4] < 3.02e38
-    assert sm.bounds() is sm.bounds()  # built once, kept with the map
+    assert np.all(mn - lo < step) and np.all(hi - mx < step)  # within a bfloat16 step of a tap
+    assert np.array_equal(lo[0], mn[0]) and np.array_equal(hi[0], mx[0])  # exact for bfloat16 extremes
+    no_hit = mx[1] == np.float32(3.0e38)
+    assert no_hit.any() and np.all(hi[1][no_hit] < 3.02e38)  # a finite bound
+    assert sm.bounds(block) is sm.bounds(block)  # built once, kept with the map
 
 
 def test_replayed_launches_render_the_same_frames():
