@@ -9,8 +9,9 @@ the device (the frame is finished; the host copy is timed apart as "readback"); 
 per second; and side by side
 
   (a) vs numpy: bench/numpy_planes.py, the same sampling-plane algorithm vectorized in numpy
-      (fp32, CPU, same depth buffer and shadow maps as inputs), on the same frame; the images
-      must agree within 1e-3 relative RMSE. Timed at 640x360 (at 1080p it takes minutes; pass
+      (fp32, CPU, same depth buffer and shadow maps as inputs), on the same frame, against the
+      static frames: the median ratio of three numpy frames, each to the static frames after
+      it; the images must agree within 1e-3 relative RMSE. Timed at 640x360 (at 1080p it takes minutes; pass
       --numpy-at-1080p to run it there too).
   (b) vs the arithmetic bound: fragments x operations per fragment / the device's FP32 rate.
       Operations are counted on the light's ps_2_0 listing (the fog-plane shader): per written
@@ -148,6 +149,9 @@ def flops_per_fragment(sc, precision):
         F = features_of(light, precision, shadow=bool(sc.meshes))
         out[id(light)] = listing_flops(compose(F, sc.medium.g != 0).program)
     return out
+
+
+NUMPY_PAIRS = 3  # numpy frames, each followed by static frames of fogvol's (see main)
 
 
 def run_numpy(sc, R, planes):
@@ -396,10 +400,27 @@ def main():
                     if do_numpy:
                         # the numpy version takes fogvol's depth buffer and shadow maps, so it is set
                         # against the frame that reuses them (the same work: planes and surfaces)
-                        t_np, img_np = run_numpy(sc, R, planes)
-                        rec["numpy_ms"] = t_np * 1e3
+                        # in turns with the static frames, so that the host's drift (~20% by the
+                        # hour) affects both alike: medians of NUMPY_PAIRS numpy frames and of their
+                        # ratios to the median of three static frames after each. The first frame
+                        # after numpy is not timed: OpenBLAS's threads spin for a while after its
+                        # last call and take one of two cores from it (lantern_omni +25 ms; with
+                        # OPENBLAS_NUM_THREADS=1 neither it nor numpy's own time changes)
+                        np_times, ratios = [], []
+                        for _ in range(NUMPY_PAIRS):
+                            t_np, img_np = run_numpy(sc, R, planes)
+                            R_static.render(planes=planes, precision=precision, to_host=False)
+                            frames = []
+                            for _ in range(3):
+                                t0 = time.perf_counter()
+                                R_static.render(planes=planes, precision=precision, to_host=False)
+                                frames.append(time.perf_counter() - t0)
+                            np_times.append(t_np)
+                            ratios.append(t_np / statistics.median(frames))
+                        rec["numpy_ms"] = statistics.median(np_times) * 1e3
                         rec["numpy_rmse"] = relative_rmse(r_host.beauty, img_np)
-                        rec["vs_numpy"] = t_np / t_static
+                        rec["vs_numpy"] = statistics.median(ratios)
+                        rec["vs_numpy_pairs"] = ratios
                     results.append(rec)
                     rows.append([name, rec["resolution"], planes, precision, f"{rec['ms']:.2f}", f"{t_static * 1e3:.2f}",
                                  f"{rec['mfrag_per_s']:.1f}",
