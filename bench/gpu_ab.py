@@ -48,7 +48,8 @@ def main():
             json.dump(dict(device=wp.get_device(args.device).name, label=args.label,
                            frame_us={"10%": small[0] * 1e6, "100%": full[0] * 1e6},
                            kernel_us={"10%": small[3] * 1e3, "100%": full[3] * 1e3},
-                           forced_chunks_kernel_us={k: dict(used=u, us=t) for k, (u, t) in forced.items()}), fh, indent=2)
+                           forced_chunks_kernel_us={k: dict(used=u, us=t) for k, (u, t) in forced.items()}),
+                      fh, indent=2)
 
 
 if __name__ == "__main__":

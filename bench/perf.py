@@ -11,8 +11,8 @@ per second; and side by side
   (a) vs numpy: bench/numpy_planes.py, the same sampling-plane algorithm vectorized in numpy
       (fp32, CPU, same depth buffer and shadow maps as inputs), on the same frame, against the
       static frames: the median ratio of three numpy frames, each to the static frames after
-      it; the images must agree within 1e-3 relative RMSE. Timed at 640x360 (at 1080p it takes minutes; pass
-      --numpy-at-1080p to run it there too).
+      it; the images must agree within 1e-3 relative RMSE. Timed at 640x360 (at 1080p it takes
+      minutes; pass --numpy-at-1080p to run it there too).
   (b) vs the arithmetic bound: fragments x operations per fragment / the device's FP32 rate.
       Operations are counted on the light's ps_2_0 listing (the fog-plane shader): per written
       lane, mad = 2, dp3 = 5, dp4 = 7, lrp = 3, pow = 3, every other ALU op 1 (transcendentals

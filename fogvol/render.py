@@ -980,7 +980,8 @@ class Renderer:
                 F = features_of(light, precision, rounding, shadow=self.has_mesh, full=full, cpu=self.device.is_cpu)
                 sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
                 if sm is not None and F.footprint_bounds:
-                    sm.bounds(bounds_block(F), self._pool, self.bands)  # kept with the map; light_constants reads it
+                    # kept with the map; light_constants reads it
+                    sm.bounds(bounds_block(F), self._pool, self.bands)
                 lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
                 fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
                 chunks = self._chunks_for(fp.rect, planes)

@@ -262,7 +262,7 @@ class LightParams:
     cookie: wp.array2d(dtype=wp.vec3)
     noise: wp.array2d(dtype=float)
     shadow: wp.array2d(dtype=float)  # (faces * res, res): an omni light's six faces stacked
-    shadow_bounds: wp.array2d(dtype=wp.uint32)  # each texel's filter footprint's bounds (shadow.pack_bounds), stacked alike
+    shadow_bounds: wp.array2d(dtype=wp.uint32)  # the footprints' bounds by blocks (ShadowMapData.bounds)
     blockers: wp.array(dtype=BlockerParams)
 
 
