@@ -100,16 +100,26 @@ def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
     assert np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("name", ["dusty_room", "stage_spot", "lantern_omni"])
-def test_footprint_bounds_leave_the_image_unchanged(name, monkeypatch):
-    """The fp32 filter's shortcut through the (min, max) of its four texels gives the four-tap
-    filter's value bit for bit, for the omni light's cube map that uses it and for spot maps
-    (which it can be switched on for); and the shortcut is taken: bounds that claim every
-    footprint lit change the image."""
+@pytest.mark.parametrize("name,resolution", [("dusty_room", None), ("stage_spot", None), ("lantern_omni", None),
+                                             ("lantern_omni", 77)])
+def test_footprint_bounds_leave_the_image_unchanged(name, resolution, monkeypatch):
+    """The fp32 filter's shortcut through the bounds of its four texels (by blocks of footprints on
+    a CPU) gives the four-tap filter's value bit for bit, against a render with no bounds at all:
+    for the omni light's cube map that uses it (also at a resolution the blocks do not divide)
+    and for spot maps (which it can be switched on for); and the shortcut is taken: bounds that
+    claim every footprint lit change the image."""
+    import dataclasses
+
     import fogvol.uberlight as U
 
     sc = small(fv.load_scene(scene_path(name)), 96, 54)
-    plain = Renderer(sc).render(planes=48)
+    if resolution is not None:
+        sc = sc.replace(lights=[dataclasses.replace(l, shadow=dataclasses.replace(l.shadow, resolution=resolution))
+                                for l in sc.lights])
+    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ())
+    R = Renderer(sc)
+    plain = R.render(planes=48)
+    assert not any(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None)
     monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ("omni", "spot"))
     R = Renderer(sc)
     got = R.render(planes=48)
