@@ -72,7 +72,7 @@ class Features:
     cookie: bool = False
     noise: bool = False
     shadow: str = "none"  # "none", "nearest", "bilinear"
-    footprint_bounds: bool = False  # the fp32 filter reads ShadowMapData.bounds (FOOTPRINT_BOUNDS)
+    footprint_bounds: bool = False  # the fp32 filter reads ShadowMapData.bounds (FOOTPRINT_BOUNDS*)
     blockers: tuple = ()  # one entry per blocker: True if rounded
     precision: str = "fp32"
     rounding: str = "nearest"
@@ -143,12 +143,15 @@ def features_from_name(name: str) -> tuple[Features, bool]:
     return Features(**kw), hg
 
 
-# Light types whose fp32 bilinear shadow filter first reads the (min, max) of its four texels
-# (ShadowMapData.bounds) and, away from a shadow's edge, skips the four taps. On this CPU it took
-# lantern_omni's cube map frame 10% down; the spots of dusty_room and stage_spot ran 0-5% slower.
-# On an H100 it saves lantern_omni 0.4%; for spots too, it ran the shadowless coverage spot 12%
-# faster but dusty_room 2% slower (bench/gpu_tune.py).
+# Light types whose fp32 bilinear shadow filter first reads the bounds of its four texels
+# (ShadowMapData.bounds) and, away from a shadow's edge, skips the four taps; for GPU kernels, and
+# for CPU ones. On an H100 it saves lantern_omni 0.4%; for spots too, it ran the shadowless
+# coverage spot 12% faster but dusty_room 2% slower (bench/gpu_tune.py). On this CPU, with two
+# floats per footprint, it took lantern_omni's cube map frame 10% down and the spots of dusty_room
+# and stage_spot 0-5% up; with the packed bounds in 4x4 blocks (below) those spots' two-core
+# frames ran 19% and 9% faster (76 to 61.5 and 178 to 162 ms).
 FOOTPRINT_BOUNDS = ("omni",)
+FOOTPRINT_BOUNDS_CPU = ("omni", "spot")
 # The bounds' block on a CPU: 4x4 footprints share one word (ShadowMapData.bounds), so that a cube
 # map's 6x512^2 texels need 0.4 MB of bounds, which stay cached beside two cores' other data, where
 # one word per footprint (6.3 MB) was evicted: lantern_omni's two-core frame 2.3% faster (one core
@@ -193,7 +196,8 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         cookie=spot and light.cookie is not None,
         noise=light.noiseamp > 0.0,
         shadow=filt,
-        footprint_bounds=filt == "bilinear" and precision == "fp32" and light.type in FOOTPRINT_BOUNDS,
+        footprint_bounds=filt == "bilinear" and precision == "fp32"
+        and light.type in (FOOTPRINT_BOUNDS_CPU if cpu else FOOTPRINT_BOUNDS),
         blockers=tuple(b.roundness >= SQUARE_ROUNDNESS for b in light.blockers),
         precision=precision,
         rounding=rounding if precision != "fp32" else "nearest",

@@ -100,14 +100,14 @@ def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
     assert np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("name,resolution", [("dusty_room", None), ("stage_spot", None), ("lantern_omni", None),
-                                             ("lantern_omni", 77)])
+@pytest.mark.parametrize("name,resolution", [("dusty_room", None), ("stage_spot", None), ("stage_spot", 77),
+                                             ("lantern_omni", None), ("lantern_omni", 77)])
 def test_footprint_bounds_leave_the_image_unchanged(name, resolution, monkeypatch):
     """The fp32 filter's shortcut through the bounds of its four texels (by blocks of footprints on
     a CPU) gives the four-tap filter's value bit for bit, against a render with no bounds at all:
-    for the omni light's cube map that uses it (also at a resolution the blocks do not divide)
-    and for spot maps (which it can be switched on for); and the shortcut is taken: bounds that
-    claim every footprint lit change the image."""
+    for the omni light's cube map and for spot maps (a CPU kernel reads them for both, a GPU one
+    for the cube map only; also at a resolution the blocks do not divide); and the shortcut is
+    taken: bounds that claim every footprint lit change the image."""
     import dataclasses
 
     import fogvol.uberlight as U
@@ -117,10 +117,12 @@ def test_footprint_bounds_leave_the_image_unchanged(name, resolution, monkeypatc
         sc = sc.replace(lights=[dataclasses.replace(l, shadow=dataclasses.replace(l.shadow, resolution=resolution))
                                 for l in sc.lights])
     monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ())
+    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS_CPU", ())
     R = Renderer(sc)
     plain = R.render(planes=48)
     assert not any(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None)
     monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ("omni", "spot"))
+    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS_CPU", ("omni", "spot"))
     R = Renderer(sc)
     got = R.render(planes=48)
     assert all(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None and s[2].shadow != "none")
