@@ -149,7 +149,7 @@ def features_from_name(name: str) -> tuple[Features, bool]:
 # coverage spot 12% faster but dusty_room 2% slower (bench/gpu_tune.py). On this CPU, with two
 # floats per footprint, it took lantern_omni's cube map frame 10% down and the spots of dusty_room
 # and stage_spot 0-5% up; with the packed bounds in 4x4 blocks (below) those spots' two-core
-# frames ran 19% and 9% faster (76 to 61.5 and 178 to 162 ms).
+# frames ran 14% and 9% faster (75 to 64 and 178 to 162 ms).
 FOOTPRINT_BOUNDS = ("omni",)
 FOOTPRINT_BOUNDS_CPU = ("omni", "spot")
 # The bounds' block on a CPU: 4x4 footprints share one word (ShadowMapData.bounds), so that a cube
