@@ -34,8 +34,7 @@ def main():
     forced = {}
     for chunks in CHUNKS:
         R = Renderer(coverage_scene((640, 360), 0.23), device=args.device, plane_chunks=chunks)
-        R.render(planes=128, to_host=False)
-        used = R._chunks_for(R.render(planes=128, to_host=False).lights[0].rect, 128)
+        used = R._chunks_for(R.render(planes=128, to_host=False).lights[0].rect, 128)  # (and the warm-up)
         forced["auto" if chunks is None else str(chunks)] = (used, light_kernel_ms(R, 128, repeats=15) * 1e3)
         R.close()
     row = [args.label, f"{small[0] * 1e6:.1f} / {full[0] * 1e6:.1f} ({small[0] / full[0]:.0%})",

@@ -161,9 +161,13 @@ FOOTPRINT_BOUNDS_CPU = ("omni", "spot")
 BOUNDS_BLOCK_SHIFT_CPU = 2
 
 
+def bounds_shift(F: Features) -> int:
+    """log2 of the footprints per side of a block of the shadow map's bounds that F's filter reads."""
+    return BOUNDS_BLOCK_SHIFT_CPU if F.cpu else 0
+
+
 def bounds_block(F: Features) -> int:
-    """Footprints per side of a block of the shadow map's bounds that F's filter reads."""
-    return 1 << BOUNDS_BLOCK_SHIFT_CPU if F.cpu else 1
+    return 1 << bounds_shift(F)
 
 
 def falloff_power(light: Uberlight, precision: str) -> int:
@@ -648,7 +652,7 @@ def light_function(F: Features):
                 # Away from a shadow's edge the four taps agree: the reference depth on one side
                 # of their min and max decides all four compares (subtraction is monotonic), and
                 # the filter of four equal values is that value, exactly
-                shift = int(wp.static(BOUNDS_BLOCK_SHIFT_CPU if F.cpu else 0))
+                shift = int(wp.static(bounds_shift(F)))
                 row = iy >> shift
                 if face >= 0:
                     row = row + face * ((n + wp.static(bounds_block(F) - 1)) >> shift)
