@@ -38,10 +38,11 @@ LOG2E = 1.0 / math.log(2.0)
 REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Renderer._frame)
 # CUDA code generation of the plane kernel: a register cap (None: the compiler's choice, 96 for
 # fp32) and threads per block, and the threads per SM a small light's chunks of planes aim at.
-# bench/gpu_tune.py measures them side by side; on an H100, 80 registers (16-48 B spilled now) in
+# bench/gpu_tune.py measures them side by side; on an H100, a cap of 80 registers in
 # blocks of 128 ran the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
 # Chunks for 1536 threads per SM ran the 640x360 lights of ~10% and ~40% of the screen 8% and 5%
 # faster than 2048 (fewer chunks, each repeating the pixel's set-up); 1024 ran the ~40% one 38% slower.
+# (bench/sass.py: with the clips as selects, the fp32 kernels need 64-79 registers and spill none)
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
 CHUNK_THREADS_PER_SM = 1536
@@ -142,16 +143,13 @@ def slab_start(bounds: wp.array(dtype=float), k: int, j: float):
 
 @wp.func(inline=True)
 def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
+    # selects, not branches: the six clips' divisions are then independent of one another, and a
+    # GPU's compiler keeps the interval in registers (around branches it spilled them, ~50
+    # instructions a clip). The quotient is used only where a != 0, so a = 0 is harmless.
     a = c[0] * v[0] + c[1] * v[1] + c[2] * v[2]
-    lo = s0
-    hi = s1
-    if a > 0.0:
-        hi = wp.min(hi, -c[3] / a)
-    elif a < 0.0:
-        lo = wp.max(lo, -c[3] / a)
-    elif c[3] > 0.0:
-        hi = -1.0
-    return wp.vec2(lo, hi)
+    t = -c[3] / a
+    hi = wp.where(a > 0.0, wp.min(s1, t), wp.where(a < 0.0, s1, wp.where(c[3] > 0.0, -1.0, s1)))
+    return wp.vec2(wp.where(a < 0.0, wp.max(s0, t), s0), hi)
 
 
 @wp.func(inline=True)
