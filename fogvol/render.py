@@ -42,7 +42,8 @@ REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Rende
 # blocks of 128 ran the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
 # Chunks for 1536 threads per SM ran the 640x360 lights of ~10% and ~40% of the screen 8% and 5%
 # faster than 2048 (fewer chunks, each repeating the pixel's set-up); 1024 ran the ~40% one 38% slower.
-# (bench/sass.py: with the clips as selects, the fp32 kernels need 64-79 registers and spill none)
+# (bench/sass.py: since the clips became selects the plane kernels use 64-79 registers under the
+# cap and spill none, where they spilled 48-92 B; not yet timed on a GPU)
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
 CHUNK_THREADS_PER_SM = 1536
