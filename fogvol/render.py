@@ -58,10 +58,60 @@ class View:
     ty: float
     near: float
     far: float
+    # a pixel's ray through the image plane at unit depth: (sx, sy) = (px dsx + sx0, py dsy + sy0),
+    # its pixel centre's; a multiply-add where the divisions by the width and height were
+    dsx: float
+    sx0: float
+    dsy: float
+    sy0: float
     cam_pos: wp.vec3
     right: wp.vec3
     up: wp.vec3
     fwd: wp.vec3
+
+
+@wp.func(inline=True)
+def image_plane(view: View, px: int, py: int):
+    return wp.vec2(fma(float(px), view.dsx, view.sx0), fma(float(py), view.dsy, view.sy0))
+
+
+@wp.struct
+class Split:
+    # A launch's index i = (c rows + y) width + x split into (x, y, c) by multiplications with
+    # precomputed magic numbers (Granlund & Montgomery 1994) instead of divisions: a GPU divides
+    # integers in ~25 instructions, and each of a small light's chunk threads did three.
+    width: int
+    rows: int
+    chunks: int
+    m_width: wp.int64
+    m_rows: wp.int64
+    m_chunks: wp.int64
+    s_width: int
+    s_rows: int
+    s_chunks: int
+
+
+def divisor(d: int) -> tuple[int, int]:
+    """(m, s) with n // d == (n m) >> s for every 0 <= n < 2^31 (m < 2^33, so n m < 2^63)."""
+    d = int(d)
+    if d < 1 or d >= 1 << 31:
+        raise ValueError(f"divisor {d} out of range")
+    s = 31 + (d - 1).bit_length()  # 31 + ceil(log2 d)
+    return (1 << s) // d + 1, s
+
+
+def make_split(width: int, rows: int, chunks: int) -> Split:
+    sp = Split()
+    sp.width, sp.rows, sp.chunks = width, rows, chunks
+    (mw, sp.s_width), (mr, sp.s_rows), (mc, sp.s_chunks) = divisor(width), divisor(rows), divisor(chunks)
+    sp.m_width, sp.m_rows, sp.m_chunks = wp.int64(mw), wp.int64(mr), wp.int64(mc)
+    return sp
+
+
+@wp.func(inline=True)
+def udiv(n: int, m: wp.int64, s: int):
+    # n // d for 0 <= n < 2^31, (m, s) = divisor(d)
+    return int((wp.int64(n) * m) >> wp.int64(s))
 
 
 @wp.struct
@@ -80,6 +130,7 @@ class LightFrame:
     clip5: wp.vec4
     start: float  # planes at start + (k + j) spacing
     spacing: float
+    inv_spacing: float  # 1 / spacing, rounded as the device's division would round it
     count: int
     jitter: int
     sigma_t: float
@@ -196,8 +247,9 @@ def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, f
     ty_, tx_ = wp.tid()
     px = tx_ + x0
     py = ty_ + y0
-    sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
-    sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
+    sxy = image_plane(view, px, py)
+    sx = sxy[0]
+    sy = sxy[1]
     d = view.fwd + sx * view.right + sy * view.up
     lr = wp.length(d)
     dn = d / lr
@@ -245,9 +297,8 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
     # (skipping its exponential takes lantern_omni's one-core composite from 5.8 to 3.7 ms)
     lit = background[0] != 0.0 or background[1] != 0.0 or background[2] != 0.0
     if lit and depth[py, px] >= view.far:
-        sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
-        sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
-        lr = wp.sqrt(sx * sx + sy * sy + 1.0)
+        sxy = image_plane(view, px, py)
+        lr = wp.sqrt(sxy[0] * sxy[0] + sxy[1] * sxy[1] + 1.0)
         c = c + background * wp.exp(-sigma_t * view.far * lr)
     beauty[py, px] = c
 
@@ -318,12 +369,15 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
-                    partial: wp.array3d(dtype=wp.vec3), chunks: int, width: int, rows: int):
-        # a one-dimensional launch, split here in 32-bit arithmetic (a multi-dimensional wp.tid()
-        # divides 64-bit indices: on a GPU a test and a branch around a called routine for each)
+                    partial: wp.array3d(dtype=wp.vec3), split: Split):
+        # a one-dimensional launch, split here (a multi-dimensional wp.tid() divides 64-bit
+        # indices: on a GPU a test and a branch around a called routine for each)
         i = wp.tid()
-        tx_ = i % width
-        ty_ = i / width
+        width = split.width
+        rows = split.rows
+        chunks = split.chunks
+        ty_ = udiv(i, split.m_width, split.s_width)
+        tx_ = i - ty_ * width
         if wp.static(F.cpu and not chunked):
             # Strips of STRIP rows, taken column by column: a CPU thread runs its pixels one after
             # another, and a pixel's 128 samples touch as many cache lines of a shadow map; the
@@ -338,7 +392,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         c = int(0)
         owner = True  # the thread that adds the pixel's counters and surface: one per pixel
         if wp.static(chunked):
-            c = ty_ / rows
+            c = udiv(ty_, split.m_rows, split.s_rows)
             ty_ = ty_ - c * rows
             # the last chunk has the fewest planes (the remainder), so the surface's extra light
             # evaluation lengthens the shortest of the pixel's threads
@@ -348,8 +402,9 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         parallel = int(wp.static(1 if parallel_static else 0))
         if wp.static(full):
             parallel = lp.parallel
-        sx = (2.0 * (float(px) + 0.5) / float(view.width) - 1.0) * view.tx
-        sy = (1.0 - 2.0 * (float(py) + 0.5) / float(view.height)) * view.ty
+        sxy = image_plane(view, px, py)
+        sx = sxy[0]
+        sy = sxy[1]
         v = wp.vec3(sx, sy, -1.0)
         lr = wp.length(v)
         # read before the clipping that may end the thread, so that the load's latency overlaps
@@ -369,7 +424,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                 partial[c, ty_, tx_] = wp.vec3(0.0)  # every chunk's sum is written: no clearing launch
             return
         dl = fr.dir_f + sx * fr.dir_x + sy * fr.dir_y
-        dir_u = dl / lr
+        dir_u = dl * (1.0 / lr)
 
         # ---- sampling planes inside [s0, min(s1, surface)], back to front
         j = float(0.5)
@@ -379,7 +434,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         cut = s_surf < s1
         inv = float(0.0)
         if wp.static(not equi):
-            inv = 1.0 / fr.spacing
+            inv = fr.inv_spacing
         span = planes_between(bounds, j, s0, s1, fr.start, inv, nk)
         k_lo = wp.max(span[0], 0)
         k_ras = wp.min(span[1], nk - 1)
@@ -432,7 +487,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         c_lo = k_lo
         c_hi = k_hi
         if wp.static(chunked):
-            per = (k_hi - k_lo + chunks) // chunks
+            per = udiv(wp.max(k_hi - k_lo + chunks, 0), split.m_chunks, split.s_chunks)
             c_lo = k_lo + c * per
             c_hi = wp.min(c_lo + per - 1, k_hi)
         if c_hi >= c_lo:
@@ -447,21 +502,24 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             w_first = w_u
             T_last = T_u
             w_last = w_u
+            # (a chunk finds only the end slabs it holds: chunk threads repeat their set-up)
             if wp.static(not equi):
-                b_first = slab_start(bounds, k_hi, j)
-                if cut or b_first == 0.0:
-                    ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
-                    if cut:
-                        ds = (s_surf - b_first) * lr
-                    Tw = slab(fr.sigma_t, ds)
-                    T_first = Tw[0]
-                    w_first = Tw[1]
-                b_last = slab_start(bounds, k_lo, j)
-                if b_last == 0.0:
-                    ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
-                    Tw = slab(fr.sigma_t, ds)
-                    T_last = Tw[0]
-                    w_last = Tw[1]
+                if c_hi == k_hi:
+                    b_first = slab_start(bounds, k_hi, j)
+                    if cut or b_first == 0.0:
+                        ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
+                        if cut:
+                            ds = (s_surf - b_first) * lr
+                        Tw = slab(fr.sigma_t, ds)
+                        T_first = Tw[0]
+                        w_first = Tw[1]
+                if c_lo == k_lo:
+                    b_last = slab_start(bounds, k_lo, j)
+                    if b_last == 0.0:
+                        ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
+                        Tw = slab(fr.sigma_t, ds)
+                        T_last = Tw[0]
+                        w_last = Tw[1]
             C = wp.vec3(0.0)
             b_next = float(0.0)  # equiangular: where the slab behind the current one starts
             if wp.static(equi):
@@ -813,6 +871,9 @@ class Renderer:
         vw.ty = cam.tan_half_fov
         vw.tx = vw.ty * cam.width / cam.height
         vw.near, vw.far = cam.near, cam.far
+        # sx = (2 (px + 1/2) / W - 1) tx as px dsx + sx0 (float64 here, one rounding each)
+        vw.dsx, vw.sx0 = 2.0 * vw.tx / cam.width, vw.tx / cam.width - vw.tx
+        vw.dsy, vw.sy0 = -2.0 * vw.ty / cam.height, vw.ty - vw.ty / cam.height
         m = cam.to_world
         vw.cam_pos = wp.vec3(*m[:3, 3])
         vw.right = wp.vec3(*m[:3, 0])
@@ -903,6 +964,7 @@ class Renderer:
         for i in range(6):
             setattr(fr, f"clip{i}", wp.vec4(*fp.halfspaces[i]))
         fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
+        fr.inv_spacing = float(np.float32(1.0) / np.float32(ps.spacing))
         fr.jitter = int(jitter)
         fr.fog = int(light.volumetric)
         fr.sigma_t = medium.sigma_t
@@ -1082,7 +1144,7 @@ class Renderer:
             # called within this iteration only (a band's launch, or a launch being recorded)
             def args(ox=x0, oy=y0, band=0, rows=y1 - y0):
                 return [view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
-                        partial, chunks, x1 - x0, rows]
+                        partial, make_split(x1 - x0, rows, chunks)]
 
             dim = chunks * (y1 - y0) * (x1 - x0)
             sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
