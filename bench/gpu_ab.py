@@ -16,7 +16,7 @@ import json
 import warp as wp
 
 from _common import table
-from perf import coverage_case, coverage_scene, light_kernel_ms
+from perf import chunks_used, coverage_case, coverage_scene, light_kernel_ms
 
 from fogvol.render import Renderer
 
@@ -34,7 +34,8 @@ def main():
     forced = {}
     for chunks in CHUNKS:
         R = Renderer(coverage_scene((640, 360), 0.23), device=args.device, plane_chunks=chunks)
-        used = R._chunks_for(R.render(planes=128, to_host=False).lights[0].rect, 128)  # (and the warm-up)
+        R.render(planes=128, to_host=False)  # (and the warm-up)
+        used = chunks_used(R)
         forced["auto" if chunks is None else str(chunks)] = (used, light_kernel_ms(R, 128, repeats=15) * 1e3)
         R.close()
     row = [args.label, f"{small[0] * 1e6:.1f} / {full[0] * 1e6:.1f} ({small[0] / full[0]:.0%})",

@@ -235,7 +235,7 @@ def sweep_light_cost(device, res=(640, 360)):
         R = Renderer(coverage_scene(res, width), device=device, plane_chunks=chunks)
         r = R.render(planes=planes, to_host=False)
         frags = r.fragments_shaded  # read before the next frames overwrite the GPU's kept buffers
-        used = R._chunks_for(r.lights[0].rect, planes)
+        used = chunks_used(R)
         ms = light_kernel_ms(R, planes, repeats=9)
         R.close()
         rows.append(["auto" if chunks is None else chunks, planes, width, used, frags, f"{ms * 1e3:.1f}",
@@ -252,6 +252,12 @@ def sweep_light_cost(device, res=(640, 360)):
         point(chunks, 128, 0.23)
     print(table(rows, ["chunks", "planes", "width", "used", "fragments", "kernel us", "Gfrag/s"]))
     return dict(empty_kernel_ms=statistics.median(empty), points=out)
+
+
+def chunks_used(R) -> int:
+    """The most threads a pixel's planes went to in R's last frame (its first light's; a tree's
+    setup tuple has kept the chunks at index 7 through every commit these benchmarks compare)."""
+    return next(s for s in R._setup_cache.values() if s is not None)[7]
 
 
 def light_kernel_ms(R, planes, repeats=5):

@@ -89,7 +89,8 @@ def kernels(hw: bool):
     for label, sc, chunks, precision in cases:
         R = Renderer(sc, plane_chunks=chunks)
         R.render(planes=16, precision=precision, to_host=False)
-        fp, ps, F, *_, n_chunks, _ = next(s for s in R._setup_cache.values() if s is not None)
+        setup = next(s for s in R._setup_cache.values() if s is not None)
+        fp, ps, F, n_chunks = setup[0], setup[1], setup[2], setup[7]
         # the kernel a GPU renderer builds for the same light (this one was built for the CPU)
         kernel = render_kernel(dataclasses.replace(F, cpu=False), hg=sc.medium.g != 0.0, stats=False,
                                equi=ps.kind == "equiangular", chunked=n_chunks > 1)

@@ -42,11 +42,15 @@ REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Rende
 # blocks of 128 ran the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
 # Chunks for 1536 threads per SM ran the 640x360 lights of ~10% and ~40% of the screen 8% and 5%
 # faster than 2048 (fewer chunks, each repeating the pixel's set-up); 1024 ran the ~40% one 38% slower.
-# (bench/sass.py: since the clips became selects the plane kernels use 64-79 registers under the
-# cap and spill none, where they spilled 48-92 B; not yet timed on a GPU)
+# These were measured with chunks that split each pixel's planes evenly; they now follow each
+# row's planes (chunk_rows). (bench/sass.py: since the clips became selects the plane kernels use
+# 64-79 registers under the cap and spill none, where they spilled 48-92 B; the chunked one 71 since
+# its table. Neither is timed on a GPU yet.)
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
 CHUNK_THREADS_PER_SM = 1536
+MIN_CHUNK_PLANES = 8  # a chunk of fewer planes would spend more on its set-up than on them
+MAX_CHUNKS = 32
 STRIP = 8  # rows of a CPU launch's strips (see shade_light)
 
 
@@ -77,18 +81,13 @@ def image_plane(view: View, px: int, py: int):
 
 @wp.struct
 class Split:
-    # A launch's index i = (c rows + y) width + x split into (x, y, c) by multiplications with
-    # precomputed magic numbers (Granlund & Montgomery 1994) instead of divisions: a GPU divides
-    # integers in ~25 instructions, and each of a small light's chunk threads did three.
+    # A launch's index i = row width + x split into (x, row) by a multiplication with a
+    # precomputed magic number (Granlund & Montgomery 1994) instead of a division: a GPU divides
+    # integers in ~25 instructions, and each of a small light's chunk threads repeats its set-up.
     width: int
     rows: int
-    chunks: int
     m_width: wp.int64
-    m_rows: wp.int64
-    m_chunks: wp.int64
     s_width: int
-    s_rows: int
-    s_chunks: int
 
 
 def divisor(d: int) -> tuple[int, int]:
@@ -100,12 +99,55 @@ def divisor(d: int) -> tuple[int, int]:
     return (1 << s) // d + 1, s
 
 
-def make_split(width: int, rows: int, chunks: int) -> Split:
+def make_split(width: int, rows: int) -> Split:
     sp = Split()
-    sp.width, sp.rows, sp.chunks = width, rows, chunks
-    (mw, sp.s_width), (mr, sp.s_rows), (mc, sp.s_chunks) = divisor(width), divisor(rows), divisor(chunks)
-    sp.m_width, sp.m_rows, sp.m_chunks = wp.int64(mw), wp.int64(mr), wp.int64(mc)
+    sp.width, sp.rows = width, rows
+    m, sp.s_width = divisor(width)
+    sp.m_width = wp.int64(m)
     return sp
+
+
+def chunk_rows(est: np.ndarray, width: int, target: int | None = None, forced: int | None = None):
+    """How a light's planes are split over threads, from ``est``, an upper bound of the planes of
+    each pixel in each row of its scissor (a pixel's planes: the plane kernel's). Each chunk
+    thread takes P of its pixel's planes, the last one the remainder, so a row with more planes
+    has more chunks and every thread about as many planes: the heaviest pixels do not set the
+    kernel's length (the GPU issues a thread's planes one after another). ``target``: the threads
+    to aim at; P is the least (but >= MIN_CHUNK_PLANES) for which the launch stays within it.
+    ``forced``: that many chunks for every row instead. Returns (table, row_chunks), the table's
+    entries (row, chunk, chunks of the row, P) one per launch row, the last chunks of the rows
+    at its end (they hold the remainder and the surface: the shortest threads go last); or None
+    for one thread per pixel."""
+    est = np.maximum(np.asarray(est, np.int64), 0)
+    top = int(est.max(initial=0))
+    if forced is not None:
+        n = np.full(len(est), max(int(forced), 1))
+        per = np.maximum(-(-est // n), 1)
+        if n[0] <= 1:
+            return None
+    else:
+        n = per = None
+        for P in range(MIN_CHUNK_PLANES, top):
+            k = np.clip(-(-est // P), 1, MAX_CHUNKS)
+            if width * int(k.sum()) <= target:
+                n, per = k, np.full(len(est), P)
+                break
+        if n is None or n.max() <= 1:
+            return None
+    y = np.repeat(np.arange(len(est)), n)
+    c = np.concatenate([np.arange(k) for k in n])
+    table = np.stack([y, c, n[y], per[y]], axis=1).astype(np.int32)
+    last = table[:, 1] == table[:, 2] - 1
+    return np.concatenate([table[~last], table[last]]), n.astype(np.int32)
+
+
+def planes_in(bounds: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Per row, the planes whose slab [bounds[k], bounds[k+1]] meets [lo, hi] (none where lo > hi):
+    every sample a ray in that span can take lies in one of them."""
+    n = len(bounds) - 1
+    first = np.clip(np.searchsorted(bounds, lo, "left") - 1, 0, n - 1)
+    last = np.clip(np.searchsorted(bounds, hi, "right") - 1, 0, n - 1)
+    return np.where(lo <= hi, np.maximum(last - first + 1, 0), 0)
 
 
 @wp.func(inline=True)
@@ -231,11 +273,12 @@ def interleaved(px: int, py: int):
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def add_partials(partial: wp.array3d(dtype=wp.vec3), chunks: int, x0: int, y0: int, fog: wp.array2d(dtype=wp.vec3)):
+def add_partials(partial: wp.array3d(dtype=wp.vec3), row_chunks: wp.array(dtype=int), x0: int, y0: int,
+                 fog: wp.array2d(dtype=wp.vec3)):
     # the chunks of a chunked light, summed in a fixed order (the image does not depend on timing)
     ty, tx = wp.tid()
     C = wp.vec3(0.0)
-    for c in range(chunks):
+    for c in range(row_chunks[ty]):
         C = C + partial[c, ty, tx]
     fog[ty + y0, tx + x0] = fog[ty + y0, tx + x0] + C
 
@@ -276,19 +319,19 @@ def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, f
 @wp.kernel(enable_backward=False, module="unique")
 def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float, fog: wp.array2d(dtype=wp.vec3),
               surf: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float), beauty: wp.array2d(dtype=wp.vec3),
-              partial: wp.array3d(dtype=wp.vec3), chunks: int, rect: wp.vec4i):
-    # ``partial``: the chunks of the frame's last light when it is chunked (else chunks = 0), summed
-    # here as add_partials would sum them, which saves that light a launch (a small light's cost
-    # on a GPU is mostly fixed); rect = (x0, y0, width, height) of its footprint
+              partial: wp.array3d(dtype=wp.vec3), row_chunks: wp.array(dtype=int), rect: wp.vec4i):
+    # ``partial``: the chunks of the frame's last light when it is chunked (else rect is empty),
+    # summed here as add_partials would sum them, which saves that light a launch (a small light's
+    # cost on a GPU is mostly fixed); rect = (x0, y0, width, height) of its footprint
     ty_, tx_ = wp.tid()
     px = tx_ + x0
     py = ty_ + y0
     f = fog[py, px]
     qx = px - rect[0]
     qy = py - rect[1]
-    if chunks > 0 and qx >= 0 and qy >= 0 and qx < rect[2] and qy < rect[3]:
+    if qx >= 0 and qy >= 0 and qx < rect[2] and qy < rect[3]:
         C = wp.vec3(0.0)
-        for k in range(chunks):
+        for k in range(row_chunks[qy]):
             C = C + partial[k, qy, qx]
         f = f + C
         fog[py, px] = f
@@ -307,6 +350,28 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
 def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int, out: wp.array(dtype=float)):
     j, i = wp.tid()
     wp.atomic_max(out, slot, depth[j + y0, i + x0])
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def rect_extent(view: View, depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int,
+                clips: wp.array(dtype=wp.vec4), at: int, rows: int, out: wp.array(dtype=float)):
+    # rect_max, and per row of the scissor the view depths its pixels' planes can span: the
+    # least near end out[at + row] and the greatest far end out[at + rows + row] of their rays
+    # clipped to the light volume and to the surface (as the plane kernel clips them)
+    j, i = wp.tid()
+    px = i + x0
+    py = j + y0
+    s = depth[py, px]
+    wp.atomic_max(out, slot, s)
+    sxy = image_plane(view, px, py)
+    v = wp.vec3(sxy[0], sxy[1], -1.0)
+    iv = wp.vec2(view.near, view.far)
+    for k in range(6):
+        iv = clip_interval(clips[6 * slot + k], v, iv[0], iv[1])
+    hi = wp.min(iv[1], s)
+    if iv[0] <= hi:
+        wp.atomic_min(out, at + j, iv[0])
+        wp.atomic_max(out, at + rows + j, hi)
 
 
 _RENDER_KERNELS: dict = {}
@@ -369,13 +434,12 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
-                    partial: wp.array3d(dtype=wp.vec3), split: Split):
+                    partial: wp.array3d(dtype=wp.vec3), chunk_rows: wp.array(dtype=wp.vec4i), split: Split):
         # a one-dimensional launch, split here (a multi-dimensional wp.tid() divides 64-bit
         # indices: on a GPU a test and a branch around a called routine for each)
         i = wp.tid()
         width = split.width
         rows = split.rows
-        chunks = split.chunks
         ty_ = udiv(i, split.m_width, split.s_width)
         tx_ = i - ty_ * width
         if wp.static(F.cpu and not chunked):
@@ -391,12 +455,15 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
             ty_ = sb * STRIP + q - tx_ * h
         c = int(0)
         owner = True  # the thread that adds the pixel's counters and surface: one per pixel
+        e = wp.vec4i(0)
         if wp.static(chunked):
-            c = udiv(ty_, split.m_rows, split.s_rows)
-            ty_ = ty_ - c * rows
+            # a launch row is a (row, chunk) of the scissor: see chunk_rows
+            e = chunk_rows[ty_]
+            ty_ = e[0]
+            c = e[1]
             # the last chunk has the fewest planes (the remainder), so the surface's extra light
             # evaluation lengthens the shortest of the pixel's threads
-            owner = c == chunks - 1
+            owner = c == e[2] - 1
         px = tx_ + x0
         py = ty_ + y0
         parallel = int(wp.static(1 if parallel_static else 0))
@@ -487,9 +554,9 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         c_lo = k_lo
         c_hi = k_hi
         if wp.static(chunked):
-            per = udiv(wp.max(k_hi - k_lo + chunks, 0), split.m_chunks, split.s_chunks)
-            c_lo = k_lo + c * per
-            c_hi = wp.min(c_lo + per - 1, k_hi)
+            c_lo = k_lo + c * e[3]
+            if not owner:
+                c_hi = wp.min(c_lo + e[3] - 1, k_hi)
         if c_hi >= c_lo:
             # uniform slabs share one transmittance and weight; the last may end at the surface
             Tw = slab(fr.sigma_t, fr.spacing * lr)
@@ -779,14 +846,17 @@ class Renderer:
     """Owns the device arrays of one scene and renders frames of it."""
 
     def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None,
-                 reuse_shadow_maps: bool = True, plane_chunks: int | None = None):
+                 reuse_shadow_maps: bool = True, plane_chunks: int | None = None, chunk_threads: int | None = None):
         """``reuse_shadow_maps=False`` renders every frame from scratch (shadow maps included), as
         for a light that moves every frame; otherwise a light's shadow map is kept while the light
         stays where it is, and the primary rays' depth, normal and albedo while the camera and
         meshes do. ``plane_chunks`` splits every pixel's planes over that
-        many threads (None: on a GPU, as many as a light's footprint needs to fill the device;
-        one on the CPU, whose cores are filled by pixels)."""
+        many threads (None: on a GPU, as many as a light's footprint needs to fill the device, more
+        for the rows with more planes; one on the CPU, whose cores are filled by pixels).
+        ``chunk_threads``: the threads a small light's chunks aim at (default on a GPU: its SMs
+        times CHUNK_THREADS_PER_SM); set on a CPU, it splits planes as a GPU would."""
         self.plane_chunks = plane_chunks
+        self.chunk_threads = chunk_threads
         self.scene = scene
         self.reuse_shadow_maps = reuse_shadow_maps
         self._maps: dict = {}
@@ -801,6 +871,8 @@ class Renderer:
         self._keys = _Keys()
         self._no_counts = wp.zeros((1, 1), dtype=int, device=self.device)
         self._no_partial = wp.zeros((1, 1, 1), dtype=wp.vec3, device=self.device)
+        self._no_table = wp.zeros(1, dtype=wp.vec4i, device=self.device)
+        self._no_rows = wp.zeros(1, dtype=int, device=self.device)
         # On a GPU the frame buffers are kept and every launch is recorded once (wp.Launch) and
         # replayed while its inputs are the same objects: a light's host cost per frame is then a
         # key and a replay, not the packing of fifteen arguments (at 640x360 the host time of a
@@ -882,17 +954,19 @@ class Renderer:
         self._view_cache = (cam_key, vw)
         return vw
 
-    def _chunks_for(self, rect, planes: int) -> int:
+    @property
+    def _chunking(self) -> bool:
+        return self.plane_chunks is not None or self.chunk_threads is not None or self.device.is_cuda
+
+    def _chunks_for(self, rect, est, planes: int):
+        """chunk_rows for a light's scissor, ``est`` its rows' plane bounds (see _place_all)."""
         if self.plane_chunks is not None:
-            return max(1, min(int(self.plane_chunks), planes))
-        if not self.device.is_cuda:
-            return 1
-        x0, y0, x1, y1 = rect
-        pixels = max((x1 - x0) * (y1 - y0), 1)
-        # a few resident threads per core of every SM hide the latency of the plane loop; chunks
-        # of fewer than 8 planes would spend more on set-up than on planes
-        want = self.device.sm_count * CHUNK_THREADS_PER_SM // pixels
-        return int(max(1, min(want, 32, planes // 8)))
+            return chunk_rows(est, rect[2] - rect[0], forced=max(1, min(int(self.plane_chunks), planes)))
+        if est is None:
+            return None
+        # a few resident threads per core of every SM hide the latency of the plane loop
+        target = self.chunk_threads or self.device.sm_count * CHUNK_THREADS_PER_SM
+        return chunk_rows(est, rect[2] - rect[0], target=target)
 
     def _launch_tiled(self, kernel, rect, make_inputs, block_dim=None, flat=False, bands=None):
         """``flat``: the kernel takes a one-dimensional launch of the rows' pixels.
@@ -992,25 +1066,49 @@ class Renderer:
     def planes_for(self, light: Uberlight, depth, planes: int, placement: str):
         """The light's footprint and its planes: through its volume inside the camera frustum and in
         front of the farthest surface seen inside its scissor (None when nothing of it is visible)."""
-        return self._place_all([light], depth, planes, placement)[0]
+        return self._place_all([light], depth, planes, placement)[0][:2]
 
-    def _place_all(self, lights, depth, planes: int, placement: str):
+    def _place_all(self, lights, depth, planes: int, placement: str, rows: bool = False):
+        """Per light (footprint, planes, est): ``rows``: est, per row of the scissor, an upper
+        bound of its pixels' planes (for chunk_rows), else None."""
         cam = self.scene.camera
         fps = [PL.footprint(light, cam) for light in lights]
-        far = wp.zeros(max(len(lights), 1), dtype=float, device=self.device)
+        n = max(len(lights), 1)
+        at = [n] * (len(lights) + 1)  # where each light's rows begin in ext
+        for i, fp in enumerate(fps):
+            at[i + 1] = at[i] + (2 * (fp.rect[3] - fp.rect[1]) if rows and fp.visible else 0)
+        ext = np.zeros(at[-1], np.float32)
+        for i, fp in enumerate(fps):
+            h = (at[i + 1] - at[i]) // 2
+            ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]] = np.inf, -np.inf
+        ext = wp.array(ext, dtype=float, device=self.device)
+        clips = (wp.array(np.concatenate([fp.halfspaces for fp in fps]).astype(np.float32), dtype=wp.vec4,
+                          device=self.device) if rows and fps else None)
+        view = self._view()
         for i, fp in enumerate(fps):
             if fp.visible:
                 x0, y0, x1, y1 = fp.rect
-                wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, i, far], device=self.device)
-        far = far.numpy()  # one read-back for all lights
+                if rows:
+                    wp.launch(rect_extent, dim=(y1 - y0, x1 - x0), inputs=[view, depth, x0, y0, i, clips, at[i],
+                                                                           y1 - y0, ext], device=self.device)
+                else:
+                    wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, i, ext], device=self.device)
+        ext = ext.numpy()  # one read-back for all lights
         out = []
         for i, (light, fp) in enumerate(zip(lights, fps)):
             if not fp.visible:
-                out.append((fp, None))
+                out.append((fp, None, None))
                 continue
             kind = PL.placement_for(light, placement)
             focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
-            out.append((fp, PL.place_planes(fp, planes, float(far[i]), kind, focus)))
+            ps = PL.place_planes(fp, planes, float(ext[i]), kind, focus)
+            est = None
+            if rows:
+                h = (at[i + 1] - at[i]) // 2
+                # (a light that lights surfaces only has no planes to split)
+                est = (planes_in(ps.bounds, ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]]) if light.volumetric
+                       else np.zeros(h, int))
+            out.append((fp, ps, est))
         return out
 
     def _setups(self, depth, planes, precision, rounding, jitter, placement, stats, full, keys,
@@ -1030,10 +1128,10 @@ class Renderer:
         if missing:
             if before_place is not None:
                 before_place()  # the depth buffer is read for the planes' far end
-            placed = self._place_all([sc.lights[i] for i in missing], depth, planes, placement)
+            placed = self._place_all([sc.lights[i] for i in missing], depth, planes, placement, rows=self._chunking)
             if len(self._setup_cache) > 256:
                 self._setup_cache.clear()
-            for i, (fp, ps) in zip(missing, placed):
+            for i, (fp, ps, est) in zip(missing, placed):
                 light = sc.lights[i]
                 if ps is None:
                     self._setup_cache[keys[i]] = None
@@ -1045,16 +1143,21 @@ class Renderer:
                     sm.bounds(bounds_block(F), self._pool, self.bands)
                 lp = to_params(light, light_constants(light, F, sm), self.device, self._uploads)
                 fr = self._frame(light, fp, ps, sc.medium, precision, rounding, sm, jitter)
-                chunks = self._chunks_for(fp.rect, planes)
+                split = self._chunks_for(fp.rect, est, planes) if self._chunking else None
+                chunks = 1 if split is None else int(split[1].max())
                 kernel = render_kernel(F, hg=(sc.medium.g != 0.0) or full, stats=stats, equi=ps.kind == "equiangular",
                                        chunked=chunks > 1)
                 b = ps.bounds
                 b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
                 bounds = wp.array(b.astype(np.float32), dtype=float, device=self.device)
                 x0, y0, x1, y1 = fp.rect
-                partial = (wp.empty((chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=self.device) if chunks > 1
-                           else self._no_partial)
-                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds, chunks, partial)
+                partial, table, row_chunks = self._no_partial, self._no_table, self._no_rows
+                if chunks > 1:
+                    partial = wp.empty((chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=self.device)
+                    table = wp.array(split[0], dtype=wp.vec4i, device=self.device)
+                    row_chunks = wp.array(split[1], dtype=int, device=self.device)
+                # (the chunk threads: a launch row of the scissor's width per table entry)
+                self._setup_cache[keys[i]] = (fp, ps, F, lp, fr, kernel, bounds, chunks, partial, table, row_chunks)
         return [self._setup_cache[k] for k in keys]
 
     # -- one frame -----------------------------------------------------------------------------
@@ -1136,7 +1239,7 @@ class Renderer:
         for i, (light, setup) in enumerate(zip(sc.lights, setups)):
             if setup is None:
                 continue
-            fp, ps, F, lp, fr, kernel, bounds, chunks, partial = setup
+            fp, ps, F, lp, fr, kernel, bounds, chunks, partial, table, row_chunks = setup
             # the counters are written only by the stats variant
             counts = (wp.zeros((self.bands, 2 * planes + 2), dtype=int, device=dev) if stats else self._no_counts)
             x0, y0, x1, y1 = fp.rect
@@ -1144,10 +1247,10 @@ class Renderer:
             # called within this iteration only (a band's launch, or a launch being recorded)
             def args(ox=x0, oy=y0, band=0, rows=y1 - y0):
                 return [view, ox, oy, band, fr, lp, depth, normal, albedo, fog, surf, fill, shaded, counts, bounds,
-                        partial, make_split(x1 - x0, rows, chunks)]
+                        partial, table, make_split(x1 - x0, rows)]
 
-            dim = chunks * (y1 - y0) * (x1 - x0)
-            sums = lambda: [partial, chunks, x0, y0, fog]  # noqa: E731
+            dim = (table.shape[0] if chunks > 1 else y1 - y0) * (x1 - x0)
+            sums = lambda: [partial, row_chunks, x0, y0, fog]  # noqa: E731
             bd = CUDA_BLOCK_DIM if dev.is_cuda else None
             if replay:
                 ops.append(self._replay(("light", i), (view, setup, b), kernel, dim, args, block_dim=bd))
@@ -1172,10 +1275,10 @@ class Renderer:
                 st.fragments_shaded = int(st.per_plane_shaded.sum())
         bg = wp.vec3(*rs.background)
         sigma_t = float(sc.medium.sigma_t)
-        fold = [self._no_partial, 0, wp.vec4i(0)]
+        fold = [self._no_partial, self._no_rows, wp.vec4i(0)]
         if folded is not None:
             fx0, fy0, fx1, fy1 = folded[0].rect
-            fold = [folded[8], folded[7], wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
+            fold = [folded[8], folded[10], wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
         if replay:
             ops.append(self._replay(("composite", tuple(rs.background), sigma_t), (view, b, folded), composite, (H, W),
                                     lambda: [view, 0, 0, bg, sigma_t, fog, surf, depth, beauty] + fold))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fogvol as fv
-from fogvol.render import Renderer
+from fogvol.render import Renderer, chunk_rows
 from conftest import DEFAULT_SCENES, scene_path, small
 
 
@@ -29,8 +29,62 @@ def test_chunked_planes_match_one_thread_per_pixel(name, jitter):
 def test_chunks_follow_the_footprint_on_a_gpu_only():
     sc = small(fv.load_scene(scene_path("stage_spot")))
     R = Renderer(sc)
-    assert R._chunks_for((0, 0, 10, 10), 128) == 1  # the CPU's cores are filled by pixels
-    assert Renderer(sc, plane_chunks=64)._chunks_for((0, 0, 10, 10), 16) == 16  # never more than planes
+    R.render(planes=32)
+    assert all(s[7] == 1 for s in R._setup_cache.values() if s is not None)  # the CPU's cores: pixels
+
+
+def test_chunk_rows_by_hand():
+    """Rows of 10, 20 and 40 planes, 4 pixels wide: P = 10 gives them 1, 2 and 4 chunks (28 threads);
+    P = 8 would need 2, 3 and 5 (40 threads), over the target of 30. The rows' last chunks (which
+    hold the remainder and the surface) come last."""
+    table, n = chunk_rows(np.array([10, 20, 40]), 4, target=30)
+    assert n.tolist() == [1, 2, 4]
+    assert table.tolist() == [[1, 0, 2, 10], [2, 0, 4, 10], [2, 1, 4, 10], [2, 2, 4, 10],
+                              [0, 0, 1, 10], [1, 1, 2, 10], [2, 3, 4, 10]]
+    assert chunk_rows(np.array([10, 20, 40]), 4, target=12) is None  # one thread per pixel fills it
+    assert chunk_rows(np.array([8, 8]), 4, target=1000) is None  # chunks below MIN_CHUNK_PLANES
+    table, n = chunk_rows(np.array([0, 5, 12]), 4, forced=3)
+    assert n.tolist() == [3, 3, 3] and table[:, 3].tolist() == [1, 1, 2, 2, 4, 4, 1, 2, 4]
+
+
+def test_row_bounds_hold_every_pixels_planes():
+    """The chunks' per-row plane bound (render.planes_in over the rows' clipped ray spans) is at
+    least the planes the kernel shades at every pixel of the row (its own counters), and close to
+    it: the balance of the chunks rests on it."""
+    for name in DEFAULT_SCENES:
+        sc = small(fv.load_scene(scene_path(name)), 128, 72)
+        for light in sc.lights:
+            one = sc.replace(lights=[light])
+            R = Renderer(one, threads=1)
+            r = R.render(planes=48, stats=True)
+            fp, ps, est = R._place_all([light], R._gbuffer[1][0], 48, sc.render.placement, rows=True)[0]
+            if ps is None or not light.volumetric:
+                continue
+            x0, y0, x1, y1 = fp.rect
+            most = r.shaded[y0:y1, x0:x1].max(axis=1)
+            assert np.all(est >= most), name
+            assert est.sum() <= 1.25 * most.sum() + len(est), name
+
+
+def test_balanced_chunks_match_one_thread_per_pixel():
+    """A small light's planes split as a GPU splits them (chunk_threads set on the CPU): rows with
+    more planes get more chunks, and the image is the one-thread-per-pixel one."""
+    import trimesh
+
+    # a spot from the camera onto a floor: the floor's far rows have three times the near rows' planes
+    cam = fv.Camera(position=(0, 3, 8), look_at=(0, 1, 0), fov=55, resolution=(160, 90), near=0.1, far=60)
+    spot = fv.Uberlight(position=(0, 3, 8.01), aim=(0, 1, 0), width=0.23, height=0.13, wedge=0.02, hedge=0.02,
+                        intensity=10, roundness=0.5, cuton=0.2)
+    sc = fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.08, sigma_a=0.01, g=0.3), lights=[spot],
+                  meshes=[fv.Mesh(mesh=trimesh.creation.box(extents=(60, 0.1, 60)), translate=(0, -0.05, 0))])
+    one = Renderer(sc, threads=1).render(planes=48, stats=True)
+    R = Renderer(sc, threads=1, chunk_threads=6 * 160 * 90 // 10)
+    got = R.render(planes=48, stats=True)
+    setup = next(s for s in R._setup_cache.values() if s is not None)
+    assert len(np.unique(setup[10].numpy())) >= 3  # rows of different chunk counts
+    assert np.abs(got.fog - one.fog).max() <= 2e-6 * one.fog.max()
+    assert np.array_equal(got.surface, one.surface)
+    assert np.array_equal(got.fill, one.fill) and np.array_equal(got.shaded, one.shaded)
 
 
 def test_chunked_planes_replayed_over_frames():
