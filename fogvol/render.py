@@ -382,9 +382,9 @@ def _kernel_key(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool) -
 
 
 def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunked: bool = False):
-    """``chunked``: the launch has a leading dimension that splits every pixel's planes into
-    chunks, each composited alone into ``partial`` (see add_partials), for light footprints too
-    small to fill a GPU with one thread per pixel."""
+    """``chunked``: each launch row is a (row, chunk) of the light's scissor (``chunk_rows``'s
+    table), a chunk being some of its pixels' planes, composited alone into ``partial`` (see
+    add_partials): for light footprints too small to fill a GPU with one thread per pixel."""
     key = _kernel_key(F, hg, stats, equi, chunked)
     if key in _RENDER_KERNELS:
         return _RENDER_KERNELS[key]
