@@ -31,6 +31,9 @@ def test_chunks_follow_the_footprint_on_a_gpu_only():
     R = Renderer(sc)
     R.render(planes=32)
     assert all(s[7] == 1 for s in R._setup_cache.values() if s is not None)  # the CPU's cores: pixels
+    forced = Renderer(sc, plane_chunks=64)
+    forced.render(planes=16)
+    assert all(s[7] == 16 for s in forced._setup_cache.values() if s is not None)  # never more than planes
 
 
 def test_chunk_rows_by_hand():
