@@ -121,10 +121,10 @@ def chunk_rows(est: np.ndarray, width: int, target: int | None = None, forced: i
     est = np.maximum(np.asarray(est, np.int64), 0)
     top = int(est.max(initial=0))
     if forced is not None:
-        n = np.full(len(est), max(int(forced), 1))
-        per = np.maximum(-(-est // n), 1)
-        if n[0] <= 1:
+        if forced <= 1:
             return None
+        n = np.full(len(est), int(forced))
+        per = np.maximum(-(-est // n), 1)
     else:
         n = per = None
         for P in range(MIN_CHUNK_PLANES, top):
@@ -247,6 +247,20 @@ def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
 
 
 @wp.func(inline=True)
+def light_interval(v: wp.vec3, near: float, far: float, c0: wp.vec4, c1: wp.vec4, c2: wp.vec4, c3: wp.vec4,
+                   c4: wp.vec4, c5: wp.vec4):
+    # the view depths [s0, s1] of the ray s v inside the camera's near and far and the light
+    # volume's six clip planes (empty when s1 < s0): the plane kernel's, and rect_extent's bound
+    iv = wp.vec2(near, far)
+    iv = clip_interval(c0, v, iv[0], iv[1])
+    iv = clip_interval(c1, v, iv[0], iv[1])
+    iv = clip_interval(c2, v, iv[0], iv[1])
+    iv = clip_interval(c3, v, iv[0], iv[1])
+    iv = clip_interval(c4, v, iv[0], iv[1])
+    return clip_interval(c5, v, iv[0], iv[1])
+
+
+@wp.func(inline=True)
 def sphere_interval(o: wp.vec3, d: wp.vec3, radius: float):
     # the s with |o + s d| <= radius, from the ray's closest approach to the centre (well
     # conditioned for a far origin and for grazing rays); empty (lo > hi) when it misses
@@ -365,9 +379,9 @@ def rect_extent(view: View, depth: wp.array2d(dtype=float), x0: int, y0: int, sl
     wp.atomic_max(out, slot, s)
     sxy = image_plane(view, px, py)
     v = wp.vec3(sxy[0], sxy[1], -1.0)
-    iv = wp.vec2(view.near, view.far)
-    for k in range(6):
-        iv = clip_interval(clips[6 * slot + k], v, iv[0], iv[1])
+    b = 6 * slot
+    iv = light_interval(v, view.near, view.far, clips[b], clips[b + 1], clips[b + 2], clips[b + 3], clips[b + 4],
+                        clips[b + 5])
     hi = wp.min(iv[1], s)
     if iv[0] <= hi:
         wp.atomic_min(out, at + j, iv[0])
@@ -477,13 +491,7 @@ def render_kernel(F: Features, hg: bool, stats: bool, equi: bool = False, chunke
         # read before the clipping that may end the thread, so that the load's latency overlaps
         # the clip planes' arithmetic instead of following it (a GPU issues in order)
         s_surf = depth[py, px]
-        iv = wp.vec2(view.near, view.far)
-        iv = clip_interval(fr.clip0, v, iv[0], iv[1])
-        iv = clip_interval(fr.clip1, v, iv[0], iv[1])
-        iv = clip_interval(fr.clip2, v, iv[0], iv[1])
-        iv = clip_interval(fr.clip3, v, iv[0], iv[1])
-        iv = clip_interval(fr.clip4, v, iv[0], iv[1])
-        iv = clip_interval(fr.clip5, v, iv[0], iv[1])
+        iv = light_interval(v, view.near, view.far, fr.clip0, fr.clip1, fr.clip2, fr.clip3, fr.clip4, fr.clip5)
         s0 = iv[0]
         s1 = iv[1]
         if s1 < s0:
@@ -962,8 +970,6 @@ class Renderer:
         """chunk_rows for a light's scissor, ``est`` its rows' plane bounds (see _place_all)."""
         if self.plane_chunks is not None:
             return chunk_rows(est, rect[2] - rect[0], forced=max(1, min(int(self.plane_chunks), planes)))
-        if est is None:
-            return None
         # a few resident threads per core of every SM hide the latency of the plane loop
         target = self.chunk_threads or self.device.sm_count * CHUNK_THREADS_PER_SM
         return chunk_rows(est, rect[2] - rect[0], target=target)
