@@ -1,11 +1,12 @@
 """The plane kernel's CUDA code generation and launch against its cost: fp32's hardware rcp/rsq/lg2
 or the IEEE operations, a register cap, threads per block, the threads a small light's chunks aim
-at, and the lights whose shadow filter reads the footprint bounds.
+at and their least planes, and the lights whose shadow filter reads the footprint bounds.
 
     python bench/gpu_tune.py [--device cuda:0] [--json PATH] [--settings default,ieee,...]
 
 For each setting (fogvol.precision.HARDWARE_FP32, fogvol.render.CUDA_MAX_REGISTERS,
-CUDA_BLOCK_DIM and CHUNK_THREADS_PER_SM, fogvol.uberlight.FOOTPRINT_BOUNDS; named in SETTINGS):
+CUDA_BLOCK_DIM, CHUNK_THREADS_PER_SM and MIN_CHUNK_PLANES, fogvol.uberlight.FOOTPRINT_BOUNDS; named
+in SETTINGS):
 the registers and local memory the compiler gave the plane kernel, the coverage case's lights
 (perf.py: a plain spot over ~10%, ~40% and ~100% of the screen) at 640x360/128 and 1920x1080/256
 (GPU time of the light's kernel, CUDA events, and the frame with the light minus the frame
@@ -32,28 +33,33 @@ from fogvol.reference import relative_rmse
 from fogvol.render import Renderer, render
 
 # name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM, light types whose
-# fp32 shadow filter reads the footprint bounds); the first is the default. On an H100 (this script,
-# commit e424100) a cap of 72 or 80 registers and 128 threads per block took the 1080p frames 9-13%
-# below the compiler's 96 registers at 256 threads.
+# fp32 shadow filter reads the footprint bounds, a chunk's least planes); the first is the default.
+# On an H100 (this script, commit e424100) a cap of 72 or 80 registers and 128 threads per block
+# took the 1080p frames 9-13% below the compiler's 96 registers at 256 threads.
 _B = ("omni",)
 SETTINGS = {
-    "default": (True, 80, 128, 1536, _B),
-    "ieee": (False, 80, 128, 1536, _B),
-    "regs96-block256": (True, None, 256, 1536, _B),
-    "regs72": (True, 72, 128, 1536, _B),
-    "regs64": (True, 64, 128, 1536, _B),
-    "chunks1024": (True, 80, 128, 1024, _B),
-    "chunks1280": (True, 80, 128, 1280, _B),
-    "chunks1792": (True, 80, 128, 1792, _B),
-    "chunks2048": (True, 80, 128, 2048, _B),
-    "chunks4096": (True, 80, 128, 4096, _B),
-    "bounds-all": (True, 80, 128, 1536, ("omni", "spot")),
-    "bounds-none": (True, 80, 128, 1536, ()),
+    "default": (True, 80, 128, 1536, _B, 8),
+    "ieee": (False, 80, 128, 1536, _B, 8),
+    "regs96-block256": (True, None, 256, 1536, _B, 8),
+    "regs72": (True, 72, 128, 1536, _B, 8),
+    "regs64": (True, 64, 128, 1536, _B, 8),
+    "chunks896": (True, 80, 128, 896, _B, 8),
+    "chunks1024": (True, 80, 128, 1024, _B, 8),
+    "chunks1280": (True, 80, 128, 1280, _B, 8),
+    "chunks1792": (True, 80, 128, 1792, _B, 8),
+    "chunks2048": (True, 80, 128, 2048, _B, 8),
+    "chunks4096": (True, 80, 128, 4096, _B, 8),
+    "min12": (True, 80, 128, 1536, _B, 12),
+    "min16": (True, 80, 128, 1536, _B, 16),
+    "min16-chunks2048": (True, 80, 128, 2048, _B, 16),
+    "bounds-all": (True, 80, 128, 1536, ("omni", "spot"), 8),
+    "bounds-none": (True, 80, 128, 1536, (), 8),
 }
 
 
 def apply(setting):
-    FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM, U.FOOTPRINT_BOUNDS = setting
+    (FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM, U.FOOTPRINT_BOUNDS,
+     FR.MIN_CHUNK_PLANES) = setting
 
 
 def kernel_resources(device) -> tuple[int, int]:
@@ -102,7 +108,7 @@ def main():
     reps = 20 if device.is_cuda else 1
     rows, results = [], []
     for name in args.settings.split(","):
-        hw, maxreg, block, chunk_threads, bounds = SETTINGS[name]
+        hw, maxreg, block, chunk_threads, bounds, min_planes = SETTINGS[name]
         apply(SETTINGS[name])
         regs = kernel_resources(args.device)
         small = coverage(args.device, (640, 360), 128)
@@ -118,14 +124,14 @@ def main():
         stage = time_frames(R, reps, planes=256)[0] * 1e3
         R.close()
         rec = dict(setting=name, hardware_fp32=hw, max_registers=maxreg, chunk_threads_per_sm=chunk_threads,
-                   block_dim=block, footprint_bounds=list(bounds), registers=regs[0], local_bytes=regs[1],
+                   block_dim=block, footprint_bounds=list(bounds), min_chunk_planes=min_planes, registers=regs[0], local_bytes=regs[1],
                    small=small, big=big, dusty_1080p_fp32_ms=dusty, dusty_1080p_fp24_ms=dusty24,
                    lantern_1080p_fp32_ms=lantern, stage_1080p_fp32_ms=stage)
         results.append(rec)
         s10, s100 = small["10%"], small["100%"]
         b10, b100 = big["10%"], big["100%"]
         s40, b40 = small["40%"], big["40%"]
-        rows.append([name, "hw" if hw else "ieee", maxreg or "-", block, chunk_threads,
+        rows.append([name, "hw" if hw else "ieee", maxreg or "-", block, chunk_threads, min_planes,
                      f"{regs[0]}/{regs[1]}",
                      f"{s10[1]:.1f} / {s100[1]:.1f} ({share(s10[1], s100[1])})",
                      f"{s10[0]:.1f} / {s100[0]:.1f} ({share(s10[0], s100[0])})",
@@ -133,9 +139,12 @@ def main():
                      f"{s40[1]:.1f} / {b40[1]:.0f}",
                      f"{dusty:.3f}", f"{dusty24:.3f}", f"{lantern:.3f}", f"{stage:.3f}"])
         print(rows[-1], flush=True)
+        if args.json:  # after each setting: a run cut short keeps what it measured
+            with open(args.json, "w") as fh:
+                json.dump(dict(device=device.name, settings=results), fh, indent=2)
     print(f"\n{device.name}: plane kernel settings; light costs in us (kernel = GPU time of its kernel, "
           f"frame = frame with it minus without), 10% / 100% of the screen")
-    print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
+    print(table(rows, ["setting", "fp32 ops", "maxreg", "block", "chunk thr/SM", "min P", "regs/local B", "640x360 kernel", "640x360 frame", "1080p kernel",
                        "40% kernel 640x360 / 1080p",
                        "dusty 1080p ms", "fp24 ms", "lantern 1080p ms", "stage 1080p ms"]))
     # the hardware operations against the CPU's exact ones, on the default scenes
