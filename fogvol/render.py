@@ -888,7 +888,12 @@ class Renderer:
         self._buffers = None
         self._launches: dict = {}
         self.replay = self.device.is_cuda  # (tests set it on a one-thread CPU Renderer)
-        self._frame_memo = None  # (inputs, buffers, ops, light stats, setups) of the last replayed frame
+        # A frame that repeats the last one runs its launches as one captured graph: one host call
+        # for the frame, and on a GPU none of the gaps between its kernels that each launch's
+        # own submission leaves. (Tests set it on a CPU, where Warp >= 1.20 replays a capture.)
+        self.graphs = self.device.is_cuda
+        # (inputs, buffers, ops, light stats, setups, graph or None) of the last replayed frame
+        self._frame_memo = None
         self._gbuffer = None  # ((camera key, geometry), (depth, normal, albedo)) of the CPU's last frame
         self.bands = self.threads * 8 if self._pool is not None else 1
 
@@ -1197,7 +1202,7 @@ class Renderer:
             memo_key = (keys, self._keys(rs), self._geometry, planes, precision, rounding, jitter, placement, full)
             m = self._frame_memo
             if m is not None and m[0] == memo_key and m[1] is self._buffers:
-                _run_ops(m[2])
+                self._rerun(m)
                 return self._result(t0, _layers(m[1]), to_host, planes, precision, [_copied(st) for st in m[3]])
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
         # The primary rays depend on the camera and the meshes only: a frame that changes neither
@@ -1293,7 +1298,7 @@ class Renderer:
             # (its replay needs no primary rays: the same camera and meshes; a memo_key means no
             # flush() cleared the ops, so a traced frame's first op is still its primary launch)
             kept_ops = ops[1:] if traced else ops
-            self._frame_memo = None if memo_key is None else (memo_key, b, kept_ops, light_stats, setups)
+            self._frame_memo = None if memo_key is None else (memo_key, b, kept_ops, light_stats, setups, None)
             return self._result(t0, _layers(b), to_host, planes, precision, light_stats)
         # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
         # under the GIL) would otherwise be a good part of the work
@@ -1302,6 +1307,22 @@ class Renderer:
         depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
         return self._result(t0, (beauty, fog, surf, depth, fill, shaded), to_host, planes, precision, light_stats,
                             kept=(False, False, False, depth_kept, False, False))
+
+    def _rerun(self, memo):
+        """The memo's frame again: its ops, captured as a graph at their first rerun (their first
+        run is not captured, for it may load modules and place lights)."""
+        if not self.graphs:
+            _run_ops(memo[2])
+            return
+        graph = memo[5]
+        if graph is None:
+            wp.capture_begin(self.device, force_module_load=False)
+            try:
+                _run_ops(memo[2])
+            finally:
+                graph = wp.capture_end(self.device)
+            self._frame_memo = memo[:5] + (graph,)
+        wp.capture_launch(graph)
 
     def _result(self, t0, layers: tuple, to_host: bool, planes: int, precision: str, light_stats,
                 kept=True) -> RenderResult:

@@ -4,6 +4,7 @@ transmittance to their front, so only the order of the additions differs."""
 
 import numpy as np
 import pytest
+import warp as wp
 
 import fogvol as fv
 from fogvol.render import Renderer, chunk_rows
@@ -144,6 +145,58 @@ def test_repeated_frame_sees_a_light_changed_in_place():
     light.shadow.enabled = not light.shadow.enabled
     assert not np.array_equal(check(), before)
     repeats()
+
+
+def cpu_captures() -> bool:
+    """Whether this Warp replays a graph captured on a CPU (1.20 and later)."""
+    try:
+        wp.capture_begin("cpu")
+        wp.capture_end("cpu")
+    except Exception:  # noqa: BLE001 (an older Warp: captures are CUDA's only)
+        return False
+    return True
+
+
+@pytest.mark.parametrize("chunks", [None, 4])
+def test_repeated_frames_run_as_one_graph(chunks):
+    """A frame that repeats the last one runs its launches as one captured graph (on a GPU; here
+    forced on a one-thread CPU Renderer). The graph is captured at the first repeat and reused,
+    it reruns every launch (layers scribbled over between frames are cleared and drawn again),
+    its frames equal a fresh Renderer's, and a light changed in place drops it."""
+    if not cpu_captures():
+        pytest.skip("this Warp captures graphs on CUDA devices only")
+    sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
+    R = Renderer(sc, threads=1, plane_chunks=chunks)
+    R.replay = R.graphs = True
+    light = sc.lights[0]
+
+    def frame():
+        got = R.render(planes=32)
+        want = Renderer(sc, threads=1, plane_chunks=chunks).render(planes=32)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fill, want.fill)
+        return got
+
+    def graph_now():
+        return R._frame_memo and R._frame_memo[5]
+
+    frame()  # sets the light up: not a whole frame's ops
+    frame()  # the frame's ops, run as they are recorded: not captured
+    assert R._frame_memo is not None and graph_now() is None
+    frame()
+    graph = graph_now()
+    assert graph is not None
+    b = R._buffers
+    b["layers"].fill_(wp.vec3(7.0, 7.0, 7.0))
+    b["counters"].fill_(3.0)
+    b["beauty"].zero_()
+    again = frame()
+    assert graph_now() is graph and again.beauty.max() > 0.0
+    light.intensity = 0.5 * light.intensity
+    frame()
+    frame()
+    assert not graph_now()
+    frame()
+    assert graph_now() and graph_now() is not graph
 
 
 @pytest.mark.parametrize("replay", [False, True])
