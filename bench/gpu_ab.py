@@ -1,6 +1,7 @@
 """A small light's cost on a GPU, for trees compared side by side (sh bench/gpu_all.sh ab TREE...):
 perf.py's coverage case at 640x360/128 (the ~10% and ~100% plain spot: the frame with the light
-minus the frame without it, and the GPU time of the light's kernel, CUDA events) and the ~10%
+minus the frame without it, with repeated frames run as graphs and with their launches submitted
+one by one, and the GPU time of the light's kernel, CUDA events) and the ~10%
 light's kernel with forced chunk counts.
 
     python bench/gpu_ab.py --label NAME [--device cuda:0] [--json PATH]
@@ -31,6 +32,8 @@ def main():
     args = ap.parse_args()
     cov = coverage_case(args.device, None, (640, 360), 128)
     small, full = ([x if x is not None else 0.0 for x in cov[k]] for k in ("10%", "100%"))
+    cov1 = coverage_case(args.device, None, (640, 360), 128, graphs=False)  # (a tree without graphs: the same)
+    small1, full1 = (cov1[k][0] for k in ("10%", "100%"))
     forced = {}
     for chunks in CHUNKS:
         R = Renderer(coverage_scene((640, 360), 0.23), device=args.device, plane_chunks=chunks)
@@ -39,14 +42,16 @@ def main():
         forced["auto" if chunks is None else str(chunks)] = (used, light_kernel_ms(R, 128, repeats=15) * 1e3)
         R.close()
     row = [args.label, f"{small[0] * 1e6:.1f} / {full[0] * 1e6:.1f} ({small[0] / full[0]:.0%})",
+           f"{small1 * 1e6:.1f} / {full1 * 1e6:.1f} ({small1 / full1:.0%})",
            f"{small[3] * 1e3:.1f} / {full[3] * 1e3:.1f} ({small[3] / max(full[3], 1e-12):.0%})"]
     row += [f"{us:.1f} ({used})" for used, us in forced.values()]
-    print(table([row], ["tree", "640x360 frame us 10%/100%", "kernel us 10%/100%"]
+    print(table([row], ["tree", "640x360 frame us 10%/100%", "frame, launches one by one", "kernel us 10%/100%"]
                 + [f"10% kernel, chunks {k}" for k in forced]), flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(device=wp.get_device(args.device).name, label=args.label,
                            frame_us={"10%": small[0] * 1e6, "100%": full[0] * 1e6},
+                           frame_us_no_graphs={"10%": small1 * 1e6, "100%": full1 * 1e6},
                            kernel_us={"10%": small[3] * 1e3, "100%": full[3] * 1e3},
                            forced_chunks_kernel_us={k: dict(used=u, us=t) for k, (u, t) in forced.items()}),
                       fh, indent=2)

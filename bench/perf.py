@@ -191,17 +191,25 @@ def coverage_scene(res, width):
 COVERAGE_WIDTHS = (("10%", 0.23), ("100%", 0.95))
 
 
-def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None, widths=COVERAGE_WIDTHS):
+def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None, widths=COVERAGE_WIDTHS,
+                  graphs=None):
     """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
     the frame with it minus the frame without it (same meshes: primary rays are not the light's).
     ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison); ``widths``: (label,
-    spot width) pairs."""
+    spot width) pairs; ``graphs=False``: repeated frames submit their launches one by one."""
     reps = 20 if wp.get_device(device).is_cuda else 3
-    empty = Renderer(coverage_scene(res, None), device=device, threads=threads)
+
+    def renderer(width, chunks=None):
+        R = Renderer(coverage_scene(res, width), device=device, threads=threads, plane_chunks=chunks)
+        if graphs is not None:
+            R.graphs = graphs
+        return R
+
+    empty = renderer(None)
     t_empty = time_frames(empty, reps, planes=planes)[0]
     out = {}
     for label, width in widths:
-        R = Renderer(coverage_scene(res, width), device=device, threads=threads, plane_chunks=plane_chunks)
+        R = renderer(width, plane_chunks)
         t, r, _, _ = time_frames(R, reps, planes=planes)
         x0, y0, x1, y1 = r.lights[0].rect
         out[label] = (t - t_empty, (x1 - x0) * (y1 - y0) / (res[0] * res[1]), r.fragments_shaded,
@@ -262,12 +270,18 @@ def chunks_used(R) -> int:
 
 def light_kernel_ms(R, planes, repeats=5):
     """GPU time of the light's plane kernel alone (CUDA events), median of a few frames: the
-    device's share of the light's cost, apart from the host's launch overhead."""
+    device's share of the light's cost, apart from the host's launch overhead. (Its launches
+    are submitted one by one for this: the events time launches, not a captured graph's kernels.)"""
     times = []
-    for _ in range(repeats):
-        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
-        R.render(planes=planes, to_host=False)
-        times.append(sum(t.elapsed for t in wp.timing_end() if "shade_light" in t.name))
+    graphs = getattr(R, "graphs", False)
+    R.graphs = False
+    try:
+        for _ in range(repeats):
+            wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+            R.render(planes=planes, to_host=False)
+            times.append(sum(t.elapsed for t in wp.timing_end() if "shade_light" in t.name))
+    finally:
+        R.graphs = graphs
     return statistics.median(times)
 
 
