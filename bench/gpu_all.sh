@@ -5,6 +5,9 @@
 #   sh bench/gpu_all.sh perf          perf.py's tables, then its sweep
 #   sh bench/gpu_all.sh ab TREE...    a small light's cost (gpu_ab.py) in this tree and each TREE
 #                                     (git archives of other commits' fogvol/), in two rounds of turns
+#   sh bench/gpu_all.sh session       what one call of a short lease can hold, most wanted first:
+#                                     the chunk settings (tune, $SETTINGS), perf.py's tables, gpu_ab.py;
+#                                     each step under its own time limit, so a slow one leaves the rest
 # Results go to $OUT (the device tool's folder), else out/gpu.
 set -e
 OUT=${OUT:-out/gpu}
@@ -40,12 +43,18 @@ ab)
         done
     done
     ;;
+session)
+    timeout "${TUNE_S:-260}" python3 bench/gpu_tune.py --device cuda:0 \
+        --settings "${SETTINGS:-default,chunks896,min12,min16}" --json "$OUT/tune.json" || echo "tune: exit $?"
+    timeout "${PERF_S:-200}" python3 bench/perf.py --device cuda:0 --json "$OUT/perf_h100.json" || echo "perf: exit $?"
+    timeout "${AB_S:-90}" python3 bench/gpu_ab.py --label "this tree" --json "$OUT/ab_this.json" || echo "ab: exit $?"
+    ;;
 perf)
     python3 bench/perf.py --device cuda:0 --json "$OUT/perf_h100.json"
     python3 bench/perf.py --device cuda:0 --sweep --json "$OUT/sweep_h100.json"
     ;;
 *)
-    echo "usage: sh bench/gpu_all.sh tune [BASE] | perf | ab TREE..." >&2
+    echo "usage: sh bench/gpu_all.sh tune [BASE] | perf | ab TREE... | session" >&2
     exit 2
     ;;
 esac
