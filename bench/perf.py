@@ -447,6 +447,7 @@ def main():
                                  f"{rec['vs_numpy']:.1f}x" if "vs_numpy" in rec else "-",
                                  f"{rec['numpy_rmse']:.1e}" if "numpy_rmse" in rec else "-",
                                  f"{rec['bound_ms']:.3f}", f"{rec['vs_bound']:.1f}x", f"{rec['readback_ms']:.1f}"])
+                    print("  " + " ".join(map(str, rows[-1])), flush=True)  # (a run cut short keeps its rows)
                 R.close()
                 R_static.close()
         print(f"\n{dev_label}: median frame ms (layers left on the device; shadow maps rendered every frame, and "
