@@ -1316,7 +1316,12 @@ class Renderer:
             return
         graph = memo[5]
         if graph is None:
-            wp.capture_begin(self.device, force_module_load=False)
+            try:
+                wp.capture_begin(self.device, force_module_load=False)
+            except Exception:  # noqa: BLE001 (a device or Warp that cannot capture: launch one by one)
+                self.graphs = False
+                _run_ops(memo[2])
+                return
             try:
                 _run_ops(memo[2])
             finally:

@@ -199,6 +199,25 @@ def test_repeated_frames_run_as_one_graph(chunks):
     assert graph_now() and graph_now() is not graph
 
 
+def test_a_device_that_cannot_capture_launches_one_by_one(monkeypatch):
+    """Where a capture cannot begin, the repeated frame runs its launches one by one, renders the
+    same image, and later frames do not try again."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 48, 27)
+    R = Renderer(sc, threads=1)
+    R.replay = R.graphs = True
+    tries = []
+
+    def refuse(*a, **k):
+        tries.append(1)
+        raise RuntimeError("no capture here")
+
+    monkeypatch.setattr(wp, "capture_begin", refuse)
+    want = Renderer(sc, threads=1).render(planes=24).beauty
+    for _ in range(4):
+        assert np.array_equal(R.render(planes=24).beauty, want)
+    assert len(tries) == 1 and not R.graphs
+
+
 @pytest.mark.parametrize("replay", [False, True])
 def test_two_equal_chunked_lights_both_count(replay):
     """The frame's last light has its chunks summed by the composite launch, every other one by a
