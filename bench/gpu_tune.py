@@ -38,7 +38,7 @@ from fogvol.render import Renderer, render
 # took the 1080p frames 9-13% below the compiler's 96 registers at 256 threads.
 _B = ("omni",)
 SETTINGS = {
-    "default": (True, 80, 128, 1536, _B, 8),
+    "default": (True, 80, 128, 1536, _B, 12),
     "ieee": (False, 80, 128, 1536, _B, 8),
     "regs96-block256": (True, None, 256, 1536, _B, 8),
     "regs72": (True, 72, 128, 1536, _B, 8),
@@ -48,9 +48,12 @@ SETTINGS = {
     "chunks1280": (True, 80, 128, 1280, _B, 8),
     "chunks1792": (True, 80, 128, 1792, _B, 8),
     "chunks2048": (True, 80, 128, 2048, _B, 8),
+    "chunks3072": (True, 80, 128, 3072, _B, 12),
     "chunks4096": (True, 80, 128, 4096, _B, 8),
     "min6": (True, 80, 128, 1536, _B, 6),
+    "min10": (True, 80, 128, 1536, _B, 10),
     "min12": (True, 80, 128, 1536, _B, 12),
+    "min14": (True, 80, 128, 1536, _B, 14),
     "min16": (True, 80, 128, 1536, _B, 16),
     "min16-chunks2048": (True, 80, 128, 2048, _B, 16),
     "bounds-all": (True, 80, 128, 1536, ("omni", "spot"), 8),

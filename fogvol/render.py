@@ -42,14 +42,16 @@ REACH_MARGIN = 0.02  # an omni light's reach past its range, relative (see Rende
 # blocks of 128 ran the 1080p frames 9-12% faster than 96 in blocks of 256, with more warps resident.
 # Chunks for 1536 threads per SM ran the 640x360 lights of ~10% and ~40% of the screen 8% and 5%
 # faster than 2048 (fewer chunks, each repeating the pixel's set-up); 1024 ran the ~40% one 38% slower.
-# These were measured with chunks that split each pixel's planes evenly; they now follow each
-# row's planes (chunk_rows). (bench/sass.py: since the clips became selects the plane kernels use
-# 64-79 registers under the cap and spill none, where they spilled 48-92 B; the chunked one 71 since
-# its table. Neither is timed on a GPU yet.)
+# Those were measured with an even split. With chunks that follow each row's planes (chunk_rows),
+# side by side on an H100 (bench/gpu_tune.py, docs/tune_h100_chunks.json): a chunk of at least 12
+# planes (10-14 alike) took the ~10% light at 640x360 from 24 to 22 us, against 8 (its threads
+# repeat their pixel's set-up). A target of 2560-3072 threads per SM would split the full-screen
+# 640x360 light too (149 to 116 us), but ran the ~10% light at 1080p 5-13% slower; left at 1536.
+# The driver reports 64 registers and no local memory for the chunked coverage spot's kernel.
 CUDA_MAX_REGISTERS = 80
 CUDA_BLOCK_DIM = 128
 CHUNK_THREADS_PER_SM = 1536
-MIN_CHUNK_PLANES = 8  # a chunk of fewer planes would spend more on its set-up than on them
+MIN_CHUNK_PLANES = 12  # a chunk's least planes
 MAX_CHUNKS = 32
 STRIP = 8  # rows of a CPU launch's strips (see shade_light)
 

@@ -7,6 +7,7 @@ import pytest
 import warp as wp
 
 import fogvol as fv
+import fogvol.render as render
 from fogvol.render import Renderer, chunk_rows
 from conftest import DEFAULT_SCENES, scene_path, small
 
@@ -37,10 +38,15 @@ def test_chunks_follow_the_footprint_on_a_gpu_only():
     assert all(s[7] == 16 for s in forced._setup_cache.values() if s is not None)  # never more than planes
 
 
-def test_chunk_rows_by_hand():
-    """Rows of 10, 20 and 40 planes, 4 pixels wide: P = 10 gives them 1, 2 and 4 chunks (28 threads);
-    P = 8 would need 2, 3 and 5 (40 threads), over the target of 30. The rows' last chunks (which
-    hold the remainder and the surface) come last."""
+def test_chunk_rows_by_hand(monkeypatch):
+    """Rows of 10, 20 and 40 planes, 4 pixels wide, chunks of 8 planes at least: P = 10 gives them
+    1, 2 and 4 chunks (28 threads); P = 8 or 9 would need 2, 3 and 5 (40 threads), over the
+    target of 30. The rows' last chunks (which hold the remainder and the surface) come last. With
+    12 planes at least, P = 12 (1, 2 and 4 chunks again)."""
+    monkeypatch.setattr(render, "MIN_CHUNK_PLANES", 12)
+    table, n = chunk_rows(np.array([10, 20, 40]), 4, target=30)
+    assert n.tolist() == [1, 2, 4] and set(table[:, 3].tolist()) == {12}
+    monkeypatch.setattr(render, "MIN_CHUNK_PLANES", 8)
     table, n = chunk_rows(np.array([10, 20, 40]), 4, target=30)
     assert n.tolist() == [1, 2, 4]
     assert table.tolist() == [[1, 0, 2, 10], [2, 0, 4, 10], [2, 1, 4, 10], [2, 2, 4, 10],
