@@ -45,7 +45,7 @@ ab)
     ;;
 session)
     timeout "${TUNE_S:-260}" python3 bench/gpu_tune.py --device cuda:0 \
-        --settings "${SETTINGS:-default,chunks896,min12,min16}" --json "$OUT/tune.json" || echo "tune: exit $?"
+        --settings "${SETTINGS:-default,min8,chunks896,min16}" --json "$OUT/tune.json" || echo "tune: exit $?"
     timeout "${PERF_S:-200}" python3 bench/perf.py --device cuda:0 --json "$OUT/perf_h100.json" || echo "perf: exit $?"
     timeout "${AB_S:-90}" python3 bench/gpu_ab.py --label "this tree" --json "$OUT/ab_this.json" || echo "ab: exit $?"
     ;;

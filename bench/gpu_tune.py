@@ -33,31 +33,35 @@ from fogvol.reference import relative_rmse
 from fogvol.render import Renderer, render
 
 # name: (hardware fp32 ops, register cap, threads per block, chunk threads per SM, light types whose
-# fp32 shadow filter reads the footprint bounds, a chunk's least planes); the first is the default.
+# fp32 shadow filter reads the footprint bounds, a chunk's least planes); "default" is the shipped
+# settings, and every other differs from it only where its name says.
 # On an H100 (this script, commit e424100) a cap of 72 or 80 registers and 128 threads per block
 # took the 1080p frames 9-13% below the compiler's 96 registers at 256 threads.
-_B = ("omni",)
+DEFAULT = (FP.HARDWARE_FP32, FR.CUDA_MAX_REGISTERS, FR.CUDA_BLOCK_DIM, FR.CHUNK_THREADS_PER_SM, U.FOOTPRINT_BOUNDS,
+           FR.MIN_CHUNK_PLANES)
+
+
+FIELDS = ("hw", "maxreg", "block", "chunk_threads", "bounds", "min_planes")
+
+
+def varied(**changes):
+    """DEFAULT with the named fields changed (maxreg=None: no cap)."""
+    d = dict(zip(FIELDS, DEFAULT))
+    d.update(changes)
+    return tuple(d[f] for f in FIELDS)
+
+
 SETTINGS = {
-    "default": (True, 80, 128, 1536, _B, 12),
-    "ieee": (False, 80, 128, 1536, _B, 8),
-    "regs96-block256": (True, None, 256, 1536, _B, 8),
-    "regs72": (True, 72, 128, 1536, _B, 8),
-    "regs64": (True, 64, 128, 1536, _B, 8),
-    "chunks896": (True, 80, 128, 896, _B, 8),
-    "chunks1024": (True, 80, 128, 1024, _B, 8),
-    "chunks1280": (True, 80, 128, 1280, _B, 8),
-    "chunks1792": (True, 80, 128, 1792, _B, 8),
-    "chunks2048": (True, 80, 128, 2048, _B, 8),
-    "chunks3072": (True, 80, 128, 3072, _B, 12),
-    "chunks4096": (True, 80, 128, 4096, _B, 8),
-    "min6": (True, 80, 128, 1536, _B, 6),
-    "min10": (True, 80, 128, 1536, _B, 10),
-    "min12": (True, 80, 128, 1536, _B, 12),
-    "min14": (True, 80, 128, 1536, _B, 14),
-    "min16": (True, 80, 128, 1536, _B, 16),
-    "min16-chunks2048": (True, 80, 128, 2048, _B, 16),
-    "bounds-all": (True, 80, 128, 1536, ("omni", "spot"), 8),
-    "bounds-none": (True, 80, 128, 1536, (), 8),
+    "default": DEFAULT,
+    "ieee": varied(hw=False),
+    "regs96-block256": varied(maxreg=None, block=256),
+    "regs72": varied(maxreg=72),
+    "regs64": varied(maxreg=64),
+    **{f"chunks{n}": varied(chunk_threads=n) for n in (896, 1024, 1280, 1792, 2048, 3072, 4096)},
+    **{f"min{n}": varied(min_planes=n) for n in (6, 8, 10, 14, 16)},
+    "min16-chunks2048": varied(chunk_threads=2048, min_planes=16),
+    "bounds-all": varied(bounds=("omni", "spot")),
+    "bounds-none": varied(bounds=()),
 }
 
 
