@@ -117,13 +117,14 @@ def main():
         ieee = res.get((label, False), (None, None))[1]
         rows.append([label, features, f"{ieee['registers']} / {s['registers']}" if ieee else s["registers"],
                      f"{ieee['spill_bytes']} / {s['spill_bytes']}" if ieee else s["spill_bytes"],
+                     f"{ieee['total']} / {s['total']}" if ieee else s["total"],
                      f"{ieee['loop']} / {s['loop']}" if ieee else s["loop"],
                      f"{ieee['mufu']} / {s['mufu']}" if ieee else s["mufu"],
                      f"{ieee['calls']} / {s['calls']}" if ieee else s["calls"],
                      f"{s['loop'] / ieee['loop']:.2f}" if ieee else "-"])
     print(f"sm_{args.arch} plane kernels, IEEE fp32 ops / hardware fp32 ops (fp24: one build): registers, spill "
-          f"bytes, plane-loop instructions, of them MUFU and CALL, and the loop's ratio")
-    print(table(rows, ["case", "features", "registers", "spills", "loop instrs", "MUFU", "CALL", "hw / ieee"]))
+          f"bytes, instructions, plane-loop instructions, of them MUFU and CALL, and the loop's ratio")
+    print(table(rows, ["case", "features", "registers", "spills", "instrs", "loop instrs", "MUFU", "CALL", "hw / ieee"]))
 
 
 if __name__ == "__main__":

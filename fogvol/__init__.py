@@ -1,4 +1,10 @@
-"""fogvol: light shafts in participating media, rendered with Dobashi sampling planes."""
+"""fogvol: light shafts in participating media, rendered with Dobashi sampling planes.
+
+    import fogvol as fv
+    scene = fv.load_scene("scenes/stage_spot.toml")
+    result = fv.render(scene, planes=128)            # or fv.Renderer(scene, device="cuda:0")
+    result.save("stage.exr", preview="stage.png")
+"""
 
 import os as _os
 
@@ -25,10 +31,16 @@ def _init_warp():
 
 _init_warp()
 
-from .errors import FogvolError
-from .light import Blocker, ShadowMap, Uberlight
-from .scene import Camera, Medium, Mesh, RenderSettings, Scene, load_scene
+__version__ = "0.2.0"
 
-__all__ = ["FogvolError", "Blocker", "ShadowMap", "Uberlight", "Camera", "Medium", "Mesh",
-           "RenderSettings", "Scene", "load_scene"]
-__version__ = "0.1.0"
+from .errors import FogvolError  # noqa: E402 (Warp is initialised first)
+from .io import read_exr, write_exr  # noqa: E402
+from .light import Blocker, ShadowMap, Uberlight  # noqa: E402
+from .options import RenderOptions  # noqa: E402
+from .render import Renderer, RenderResult  # noqa: E402
+from .scene import Camera, Medium, Mesh, RenderSettings, Scene, load_scene  # noqa: E402
+from . import render  # noqa: E402 (callable: fogvol.render(scene, ...) renders one frame)
+
+__all__ = ["FogvolError", "Blocker", "ShadowMap", "Uberlight", "Camera", "Medium", "Mesh", "RenderSettings",
+           "Scene", "load_scene", "RenderOptions", "Renderer", "RenderResult", "render", "read_exr", "write_exr",
+           "__version__"]

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import zlib
-import struct
 
 import numpy as np
 
@@ -89,10 +87,14 @@ def _exr_threads(OpenEXR):
         OpenEXR.set_global_thread_count(n)
 
 
-def write_exr(path: str, channels: dict[str, np.ndarray], header: dict | None = None, half: bool = False):
+def write_exr(path: str, channels, header: dict | None = None, half: bool = False):
+    """Write an EXR of named float channels (a dict), or of a RenderResult's layers (layers_of);
+    ``half``: colour layers as half floats (depth and the cost counters stay float32)."""
     import OpenEXR
 
     _exr_threads(OpenEXR)
+    if not isinstance(channels, dict):
+        channels = layers_of(channels)
 
     chans = {}
     for name, arr in channels.items():
@@ -146,24 +148,21 @@ def tonemap(rgb: np.ndarray, exposure: float | None = None) -> np.ndarray:
     return np.clip(np.round(srgb * 255.0), 0, 255).astype(np.uint8)
 
 
-def png_bytes(img8: np.ndarray) -> bytes:
-    """Encode an (H, W, 3) uint8 image as PNG (no dependency beyond zlib)."""
-    h, w, _ = img8.shape
-    raw = b"".join(b"\x00" + img8[j].tobytes() for j in range(h))
-
-    def chunk(tag, data):
-        c = struct.pack(">I", len(data)) + tag + data
-        return c + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-
-    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
-
-
 def write_png(path: str, rgb: np.ndarray, exposure: float | None = None):
-    data = png_bytes(tonemap(rgb, exposure))
+    """A tone-mapped sRGB preview of linear ``rgb`` (see tonemap)."""
+    from PIL import Image
 
-    def write(tmp):
-        with open(tmp, "wb") as fh:
-            fh.write(data)
+    img = Image.fromarray(tonemap(rgb, exposure))
+    atomic_write(path, "PNG preview", lambda tmp: img.save(tmp, format="PNG"))
 
-    atomic_write(path, "PNG preview", write)
+
+def save_result(result, path: str, preview: str | None = None, exposure: float | None = None, half: bool = False,
+                header: dict | None = None):
+    """A RenderResult's layers to an EXR (with fogvol's header fields) and, with ``preview``, a PNG."""
+    from . import __version__
+
+    hdr = {"fogvol_version": __version__, "fogvol_planes": result.planes, "fogvol_precision": result.precision}
+    hdr.update(header or {})
+    write_exr(path, layers_of(result), hdr, half=half)
+    if preview:
+        write_png(preview, result.beauty, exposure)

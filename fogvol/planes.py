@@ -136,12 +136,6 @@ class PlaneSet:
     def spacing(self) -> float:
         return float(self.bounds[-1] - self.bounds[0]) / self.count
 
-    def depths(self, jitter: float = 0.5) -> np.ndarray:
-        b = self.bounds
-        return b[:-1] + jitter * (b[1:] - b[:-1])
-
-
-PLACEMENTS = ("auto", "uniform", "equiangular")
 
 
 def placement_for(light: Uberlight, placement: str) -> str:
@@ -165,14 +159,6 @@ def place_planes(fp: LightFootprint, count: int, max_visible_depth: float, kind:
         bounds[0], bounds[-1] = z0, z1
         return PlaneSet(bounds=bounds, kind=kind, focus=focus, scale=scale)
     return PlaneSet(bounds=np.linspace(z0, z1, count + 1))
-
-
-BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]])
-
-
-def interleaved_offset(px, py):
-    """Per-pixel plane offset in (0, 1) of the interleaved planes: the 4x4 Bayer matrix, (k + 1/2) / 16."""
-    return (BAYER4[np.asarray(py) % 4, np.asarray(px) % 4] + 0.5) / 16.0
 
 
 # --------------------------------------------------------------------------------------------------

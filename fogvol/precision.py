@@ -24,13 +24,13 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .constants import PRECISIONS, ROUNDINGS
+from .kcache import specialized
+
 MAX24 = (2.0 - 2.0**-16) * 2.0**63
 MIN24 = 2.0**-62
 MAX16 = 65504.0
 MIN16 = 2.0**-14
-
-PRECISIONS = ("fp32", "fp24", "fp16")
-ROUNDINGS = ("nearest", "truncate")
 
 # significant bits of each format (implied bit included)
 BITS = {"fp32": 24, "fp24": 17, "fp16": 11}
@@ -297,23 +297,17 @@ def lg2_hw(x: float) -> float: ...
 def ex2_hw(x: float) -> float: ...
 
 
-HARDWARE_FP32 = True  # False: fp32 uses the IEEE operations on a GPU too (kernels built after the change)
-
-
-def codegen_key() -> tuple:
-    """The settings, besides a kernel's features, that its generated code depends on."""
-    return (bool(HARDWARE_FP32),)
-
-
 class ShaderOps:
     """The ps_2_0 instruction vocabulary as Warp functions, each rounding its result once.
 
     The light model is written in these operations, so the fp24 variant rounds exactly where the
     pixel shader would (after every instruction) and the fp32 variant runs the same sequence
-    unrounded. ``pow`` is the ps_2_0 macro: log, mul, exp, each rounded.
+    unrounded. ``pow`` is the ps_2_0 macro: log, mul, exp, each rounded. ``hardware_fp32``: on a
+    GPU, fp32's rcp, rsq, ex2 and lg2 are the hardware's approximations (see rcp_hw), else the
+    IEEE operations (RenderOptions.hardware_fp32).
     """
 
-    def __init__(self, precision: str, mode: str):
+    def __init__(self, precision: str, mode: str, hardware_fp32: bool = True):
         R = warp_rounder(precision, mode)
         self.precision, self.mode, self.round = precision, mode, R
 
@@ -338,7 +332,7 @@ class ShaderOps:
             return R(a * b + c)
 
         # the rounded precisions round exact results (see rcp_hw)
-        hw = precision == "fp32" and HARDWARE_FP32
+        hw = precision == "fp32" and hardware_fp32
 
         @wp.func(inline=True)
         def rcp(a: float):
@@ -429,22 +423,13 @@ class ShaderOps:
                 setattr(self, name.rstrip("_"), fn)
 
 
-_OPS: dict = {}
-
-
-def shader_ops(precision: str, mode: str = "nearest") -> ShaderOps:
-    key = (precision, mode if precision != "fp32" else "nearest") + codegen_key()
-    if key not in _OPS:
-        _OPS[key] = ShaderOps(*key[:2])
-    return _OPS[key]
-
-
-_ROUND_KERNELS: dict = {}
+def shader_ops(precision: str, mode: str = "nearest", hardware_fp32: bool = True) -> ShaderOps:
+    key = (precision, mode if precision != "fp32" else "nearest", bool(hardware_fp32))
+    return specialized("shader ops", key, lambda: ShaderOps(*key))
 
 
 def _round_kernel(precision: str, mode: str):
-    key = (precision, mode)
-    if key not in _ROUND_KERNELS:
+    def build():
         rnd = warp_rounder(precision, mode)
 
         @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": False})
@@ -452,8 +437,9 @@ def _round_kernel(precision: str, mode: str):
             i = wp.tid()
             y[i] = wp.static(rnd)(x[i])
 
-        _ROUND_KERNELS[key] = round_array
-    return _ROUND_KERNELS[key]
+        return round_array
+
+    return specialized("round", (precision, mode), build)
 
 
 def warp_round(x, precision: str, mode: str = "nearest", device: str = "cpu") -> np.ndarray:

@@ -22,13 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .constants import NO_HIT, SQUARE_ROUNDNESS
 from .light import Uberlight
 from .planes import camera_halfspaces, clip_polygon, light_halfspaces
 from .scene import Scene
 from .textures import NOISE_PERIOD, bilinear_numpy, load_cookie, noise_texture
 
-SQUARE = 1e-6
-NO_HIT = 3.0e38
 
 
 # --------------------------------------------------------------------------------------------------
@@ -51,7 +50,7 @@ def clip_superellipse(qx, qy, a, b, A, B, roundness):
     """0 inside the inner superellipse, 1 outside the outer, smooth between (Gritz's shader)."""
     x = np.abs(np.asarray(qx, dtype=np.float64))
     y = np.abs(np.asarray(qy, dtype=np.float64))
-    if roundness < SQUARE:
+    if roundness < SQUARE_ROUNDNESS:
         return 1.0 - (1.0 - smoothstep(a, A, x)) * (1.0 - smoothstep(b, B, y))
     n = 2.0 / roundness
     # q = a b ((b x)^n + (a y)^n)^(-1/n), evaluated through logs so that large n cannot overflow

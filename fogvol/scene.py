@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields as dc_fields
 import numpy as np
 
 from . import fields as F
+from .constants import PLACEMENTS, PRECISIONS, ROUNDINGS
 from .animation import Animation, key_values, parse_animation, split_tracks
 from .errors import FieldError, FogvolError
 from .light import Blocker, ShadowMap, Uberlight
@@ -251,10 +252,10 @@ class RenderSettings:
 
     def __post_init__(self):
         self.planes = F.integer("planes", self.planes, 1, 65536)
-        self.precision = F.choice("precision", self.precision, ("fp32", "fp24", "fp16"))
-        self.rounding = F.choice("rounding", self.rounding, ("nearest", "truncate"))
+        self.precision = F.choice("precision", self.precision, PRECISIONS)
+        self.rounding = F.choice("rounding", self.rounding, ROUNDINGS)
         self.jitter = F.boolean("jitter", self.jitter)
-        self.placement = F.choice("placement", self.placement, ("auto", "uniform", "equiangular"))
+        self.placement = F.choice("placement", self.placement, PLACEMENTS)
         self.background = F.color("background", self.background)
 
     def replace(self, **changes) -> "RenderSettings":

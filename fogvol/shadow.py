@@ -7,7 +7,7 @@ Layout (``depth`` is (faces, res, res), row 0 at the top):
 * parallel rays: the same box in Q = xy - shear * z, orthographic, storing z;
 * omni: a cube map (faces +x, -x, +y, -y, +z, -z, OpenGL orientation) storing the distance |P|.
 
-A texel with no hit stores 3e38 (never in shadow; fp24 reads it as its largest value).
+A texel with no hit stores NO_HIT (fogvol.constants: never in shadow).
 """
 
 from __future__ import annotations
@@ -17,9 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
+from .constants import NO_HIT
+from .launch import Bands
 from .light import Uberlight
 
-NO_HIT = 3.0e38
+_NO_HIT = wp.constant(NO_HIT)
 
 
 @dataclass
@@ -33,19 +35,19 @@ class ShadowMapData:
     footprint: tuple  # texel footprint (per unit depth, constant) for the surfaces' normal offset
     device_bounds: dict = field(default_factory=dict)  # block -> its bounds (see bounds())
 
-    def bounds(self, block: int = 1, pool=None, bands: int = 1):
+    def bounds(self, block: int = 1, bands: Bands | None = None):
         """Bounds of the 2x2 filter footprints, per block of ``block`` x ``block`` footprints: those
         whose first texel lies in block (i, j) of a face read texels block i .. block i + block
         (clamped to the face) across and as many down. (faces * m, m) words, m = ceil(res / block),
         the faces stacked as the filter addresses them, each packed by pack_bounds (unpack_bounds
         gives (lo, hi), lo <= the texels' min and hi >= their max). Built on first use and kept with
-        the map (only fp32's integer texel addressing reads it). On the CPU, ``pool`` runs
-        ``bands`` row bands concurrently."""
+        the map (only fp32's integer texel addressing reads it). On the CPU, ``bands`` runs row
+        bands concurrently."""
         if block not in self.device_bounds:
             d = self.device_depth
             m = -(-d.shape[1] // block)
             out = wp.empty((d.shape[0] * m, m), dtype=wp.uint32, device=d.device)
-            _in_bands(_footprint_bounds, (d.shape[0], m, m), [d, out], d.device, pool, bands, tail=[block])
+            _in_bands(_footprint_bounds, (d.shape[0], m, m), [d, out], d.device, bands, tail=[block])
             self.device_bounds[block] = out
         return self.device_bounds[block]
 
@@ -106,7 +108,7 @@ def _render_map(mesh: wp.uint64, to_world: wp.mat44, mode: int, box: wp.vec4, sh
     o = wp.transform_point(to_world, origin_l)
     d = wp.transform_vector(to_world, dir_l)
     q = wp.mesh_query_ray(mesh, o, d, 1.0e30)
-    value = float(3.0e38)
+    value = float(_NO_HIT)
     if q.result:
         if mode == 2:
             value = q.t
@@ -160,28 +162,26 @@ def _footprint_bounds(depth: wp.array3d(dtype=float), out: wp.array2d(dtype=wp.u
     out[f * m + j, i] = pack_bounds(lo, hi)
 
 
-def _in_bands(kernel, dim, inputs, device, pool, bands, tail=()):
+def _in_bands(kernel, dim, inputs, device, bands: Bands | None, tail=()):
     """Launch a (faces, rows, res) kernel whose row index is offset by an int argument j0 (last,
-    or just before ``tail``), in ``bands`` row bands run by ``pool`` (one launch without one)."""
+    or just before ``tail``), in row bands (one launch without ``bands``)."""
     faces, rows, res = dim
 
-    def run(j0, j1):
-        args = list(inputs) + [j0] + list(tail)
-        wp.launch(kernel, dim=(faces, j1 - j0, res), inputs=args, device=device)
+    def run(j0, j1, band=0):
+        args = list(inputs) + [int(j0)] + list(tail)
+        wp.launch(kernel, dim=(faces, int(j1 - j0), res), inputs=args, device=device)
 
-    if pool is None or bands <= 1:
+    if bands is None:
         run(0, rows)
-        return
-    edges = np.linspace(0, rows, bands + 1).astype(int)
-    run(edges[0], edges[1])  # the first launch loads the module; threads must not race on it
-    list(pool.map(lambda b: run(edges[b], edges[b + 1]), range(1, bands)))
+    else:
+        bands.run(kernel, rows, run)
 
 
-def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False, pool=None,
-                     bands: int = 1) -> ShadowMapData:
+def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False,
+                     bands: Bands | None = None) -> ShadowMapData:
     """Render ``light``'s shadow map against ``mesh`` (a wp.Mesh in world space) on ``device``.
 
-    On the CPU, ``pool`` (a thread pool) runs ``bands`` row bands of the map concurrently."""
+    On the CPU, ``bands`` runs row bands of the map concurrently."""
     res = light.shadow.resolution
     mapping, slope, offset, footprint = map_geometry(light)
     if light.type == "omni":
@@ -193,7 +193,7 @@ def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False, po
     depth = wp.empty((faces, res, res), dtype=float, device=device)
     m = np.asarray(light.to_world, dtype=np.float32)
     args = [mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary)]
-    _in_bands(_render_map, (faces, res, res), args, device, pool, bands, tail=[depth])
+    _in_bands(_render_map, (faces, res, res), args, device, bands, tail=[depth])
     host = depth.numpy() if keep_host else None
     return ShadowMapData(depth=host, device_depth=depth, mapping=mapping, resolution=res,
                          slope=slope, offset=offset, footprint=footprint)

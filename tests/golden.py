@@ -44,9 +44,9 @@ def scene_for(name: str):
 
 
 def render_case(name, precision, chunks) -> dict:
-    from fogvol.render import Renderer
+    from fogvol import Renderer, RenderOptions
 
-    R = Renderer(scene_for(name), device="cpu", threads=1, plane_chunks=chunks)
+    R = Renderer(scene_for(name), device="cpu", threads=1, options=RenderOptions(plane_chunks=chunks))
     try:
         res = R.render(planes=PLANES, precision=precision)
     finally:

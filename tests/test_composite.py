@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fogvol as fv
-from fogvol.render import Renderer
+from fogvol import Renderer, RenderOptions
 from conftest import scene_path, small
 
 
@@ -17,8 +17,8 @@ def test_background_seen_through_the_fog(replay):
     lit = sc.replace(render=sc.render.replace(background=bg))
     frames = []
     for scene in (sc, lit):
-        R = Renderer(scene, threads=1)
-        R.replay = replay  # the GPU's path: kept buffers and recorded launches
+        # replay: the GPU's path, kept buffers and recorded launches
+        R = Renderer(scene, threads=1, options=RenderOptions(replay=replay))
         frames.append(R.render(planes=24))
     black, got = frames
     R.set_scene(sc)  # the background turned black again in a Renderer that drew it coloured

@@ -54,10 +54,11 @@ def test_plain_polygon_fill_by_hand():
                          roundness=0.0, cuton=0.5, cutoff=10)
     sc = fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.1, sigma_a=0.0), lights=[light])
     from fogvol import planes as PL
+    from fogvol.render import Placement
 
     fp = PL.footprint(light, cam)
     ps = PL.place_planes(fp, 4, cam.far)
-    fc = frame_cost(sc, np.full((100, 100), cam.far, np.float32), {0: (fp, ps)}, shadows=False)
+    fc = frame_cost(sc, np.full((100, 100), cam.far, np.float32), [Placement(fp, ps)], shadows=False)
     for p in fc.lights[0].planes:
         # tan(45 deg) = 1: the square spans 0.2 of the half-screen, i.e. 20 x 20 pixels at any depth
         assert p.area == pytest.approx(400.0, rel=1e-6)

@@ -101,19 +101,18 @@ def test_edge_cases_by_hand():
     assert P.MAX24 == float(np.float32(P.MAX24))  # representable in fp32: kernels can use it exactly
 
 
-def test_hardware_fp32_ops_leave_the_cpu_exact(monkeypatch):
+def test_hardware_fp32_ops_leave_the_cpu_exact():
     # fp32's rcp / rsq / lg2 are the GPU's approximate instructions only where a GPU compiles
     # them: on the CPU a light evaluated with them is bit for bit the one with the IEEE operations
     import fogvol as fv
+    from fogvol import RenderOptions
     from fogvol.uberlight import evaluate
 
     light = fv.Uberlight(roundness=0.6, falloff=2.0, falloffdist=0.5, beamdistribution=1.5, width=0.6, height=0.4,
                          wedge=0.1, hedge=0.1, shearx=0.05)
     rng = np.random.default_rng(3)
     P_ = np.stack([rng.uniform(-2, 2, 5000), rng.uniform(-2, 2, 5000), rng.uniform(-0.5, 6, 5000)], -1)
-    monkeypatch.setattr(P, "HARDWARE_FP32", True)
-    hw = evaluate(light, P_)
-    monkeypatch.setattr(P, "HARDWARE_FP32", False)
-    ieee = evaluate(light, P_)
+    hw = evaluate(light, P_, options=RenderOptions(hardware_fp32=True))
+    ieee = evaluate(light, P_, options=RenderOptions(hardware_fp32=False))
     assert np.any(hw != 0.0)
     assert np.array_equal(hw, ieee)

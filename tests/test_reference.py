@@ -6,7 +6,7 @@ import warp as wp
 
 import fogvol as fv
 from fogvol.reference import ShadowMapF64, relative_rmse, render_reference
-from fogvol.render import Renderer
+from fogvol import Renderer, RenderOptions
 from fogvol.shadow import ShadowMapData, build_shadow_map
 from conftest import DEFAULT_SCENES, scene_path, small
 
@@ -110,47 +110,39 @@ def test_footprint_bounds_leave_the_image_unchanged(name, resolution, monkeypatc
     taken: bounds that claim every footprint lit change the image."""
     import dataclasses
 
-    import fogvol.uberlight as U
-
     sc = small(fv.load_scene(scene_path(name)), 96, 54)
     if resolution is not None:
         sc = sc.replace(lights=[dataclasses.replace(l, shadow=dataclasses.replace(l.shadow, resolution=resolution))
                                 for l in sc.lights])
-    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ())
-    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS_CPU", ())
-    R = Renderer(sc)
+    none = RenderOptions(footprint_bounds_gpu=(), footprint_bounds_cpu=())
+    R = Renderer(sc, options=none)
     plain = R.render(planes=48)
-    assert not any(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None)
-    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS", ("omni", "spot"))
-    monkeypatch.setattr(U, "FOOTPRINT_BOUNDS_CPU", ("omni", "spot"))
-    R = Renderer(sc)
+    assert not any(s.features.footprint_bounds for s in R.light_setups() if s is not None)
+    both = RenderOptions(footprint_bounds_gpu=("omni", "spot"), footprint_bounds_cpu=("omni", "spot"))
+    R = Renderer(sc, options=both)
     got = R.render(planes=48)
-    assert all(s[2].footprint_bounds for s in R._setup_cache.values() if s is not None and s[2].shadow != "none")
+    assert all(s.features.footprint_bounds for s in R.light_setups() if s is not None and s.features.shadow != "none")
     assert np.array_equal(got.beauty, plain.beauty) and np.array_equal(got.fog, plain.fog)
 
-    def all_lit(self, block=1, *pool_and_bands):
+    def all_lit(self, block=1, bands=None):
         d = self.device_depth  # both bounds 2^127 (bfloat16 0x7f00), above every reference depth
         m = -(-d.shape[1] // block)
         return wp.full((d.shape[0] * m, m), 0x7F007F00, dtype=wp.uint32, device=d.device)
 
     monkeypatch.setattr(ShadowMapData, "bounds", all_lit)
-    assert not np.array_equal(Renderer(sc).render(planes=48).fog, plain.fog)
+    assert not np.array_equal(Renderer(sc, options=both).render(planes=48).fog, plain.fog)
 
 
 @pytest.mark.parametrize("name", ["stage_spot", "lantern_omni"])
-def test_gpu_variant_equals_cpu_variant(name, monkeypatch):
+def test_gpu_variant_equals_cpu_variant(name):
     """The kernels built for a GPU (the shader's cmp chains, both smoothsteps in full) and for a
     CPU (branches around them) give the same image bit for bit, run on the same device: a spot
     with a cuton ramp and the omni light's cube faces."""
-    import fogvol.render as FR
-
     sc = small(fv.load_scene(scene_path(name)), 96, 54)
     want = Renderer(sc).render(planes=48)
-    real = FR.features_of
-    monkeypatch.setattr(FR, "features_of", lambda *a, **k: real(*a, **{**k, "cpu": False}))
-    R = Renderer(sc)
+    R = Renderer(sc, options=RenderOptions(variant="gpu"))
     got = R.render(planes=48)
-    assert all(not s[2].cpu for s in R._setup_cache.values() if s is not None)
+    assert all(not s.features.cpu for s in R.light_setups() if s is not None)
     assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog)
 
 
@@ -196,8 +188,7 @@ def test_replayed_launches_render_the_same_frames():
     host copy of a frame must not change when the next one is rendered."""
     for name in ("dusty_room", "lantern_omni"):
         sc = small(fv.load_scene(scene_path(name)), 48, 27)
-        A = Renderer(sc, threads=1)
-        A.replay = True
+        A = Renderer(sc, threads=1, options=RenderOptions(replay=True))
         B = Renderer(sc, threads=1)
         first = A.render(planes=24)
         kept = first.beauty.copy()

@@ -6,8 +6,10 @@ import pytest
 import warp as wp
 
 import fogvol as fv
-from fogvol import render
+from fogvol import RenderOptions
 from fogvol.render import Renderer, slab, sphere_interval
+
+MARGIN = RenderOptions().reach_margin
 from conftest import scene_path, small
 
 
@@ -60,7 +62,7 @@ def test_sphere_interval_holds_the_reach_against_float64():
     rng = np.random.default_rng(7)
     n = 20000
     radius = 3.0
-    reach = radius * (1.0 + render.REACH_MARGIN)
+    reach = radius * (1.0 + MARGIN)
     # origins inside, near and far outside (up to 1000 radii), directions of any length
     o = rng.normal(size=(n, 3)) * np.geomspace(0.1, 3000.0, n)[:, None]
     d = rng.normal(size=(n, 3)) * rng.uniform(0.2, 5.0, (n, 1))
@@ -76,7 +78,7 @@ def test_sphere_interval_holds_the_reach_against_float64():
     hit, lo, hi = _interval64(o64, d64, radius)
     assert hit.sum() > n // 3
     assert np.all(got[hit, 0] <= lo[hit]) and np.all(got[hit, 1] >= hi[hit])
-    wide_hit, wlo, whi = _interval64(o64, d64, radius * (1.0 + 2.0 * render.REACH_MARGIN))
+    wide_hit, wlo, whi = _interval64(o64, d64, radius * (1.0 + 2.0 * MARGIN))
     empty = got[:, 1] < got[:, 0]
     assert np.all(wide_hit[~empty])
     assert np.all(got[~empty, 0] >= wlo[~empty]) and np.all(got[~empty, 1] <= whi[~empty])
@@ -90,18 +92,17 @@ def _omni_scenes():
 
 @pytest.mark.parametrize("where", ["inside", "outside"])
 @pytest.mark.parametrize("placement", ["equiangular", "uniform"])
-def test_omni_reach_skips_only_fragments_the_light_does_not_reach(monkeypatch, where, placement):
+def test_omni_reach_skips_only_fragments_the_light_does_not_reach(where, placement):
     sc = _omni_scenes()[where]
     kw = dict(planes=64, placement=placement, stats=True)
     with_reach = Renderer(sc, threads=1).render(**kw)
-    monkeypatch.setattr(render, "REACH_MARGIN", -1.0)  # reach 0: every fragment of the box is shaded
-    without = Renderer(sc, threads=1).render(**kw)
+    # reach 0: every fragment of the box is shaded
+    without = Renderer(sc, threads=1, options=RenderOptions(reach_margin=-1.0)).render(**kw)
     assert with_reach.fog.max() > 0
     assert np.abs(with_reach.fog - without.fog).max() <= 1e-6 * without.fog.max()
     assert np.array_equal(with_reach.surface, without.surface)
     # the counters are the hardware's (the clipped planes' fragments), not the skipped work
     assert np.array_equal(with_reach.fill, without.fill) and np.array_equal(with_reach.shaded, without.shaded)
     # and the comparison can fail: a reach short of the light's range drops lit fragments
-    monkeypatch.setattr(render, "REACH_MARGIN", -0.5)
-    short = Renderer(sc, threads=1).render(**kw)
+    short = Renderer(sc, threads=1, options=RenderOptions(reach_margin=-0.5)).render(**kw)
     assert np.abs(short.fog - without.fog).max() > 1e-3 * without.fog.max()

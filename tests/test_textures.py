@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import fogvol as fv
 from fogvol import io
@@ -33,7 +34,7 @@ def test_bilinear_by_hand():
 def test_cookie_from_png_and_exr(tmp_path):
     img = np.zeros((4, 6, 3), np.uint8)
     img[:, :3] = 255
-    (tmp_path / "c.png").write_bytes(io.png_bytes(img))
+    Image.fromarray(img).save(tmp_path / "c.png")
     c = load_cookie(str(tmp_path / "c.png"))
     assert c.shape == (4, 6, 3) and c[0, 0, 0] == pytest.approx(1.0) and c[0, 5, 0] == 0.0
     lin = np.random.default_rng(0).uniform(0, 4, (5, 7, 3)).astype(np.float32)
@@ -63,7 +64,7 @@ def test_cookie_wrap_and_clamp_in_the_shader(width, mode):
 
 
 def test_scene_with_cookie_noise_and_blockers(write_scene, tmp_path):
-    (tmp_path / "slide.png").write_bytes(io.png_bytes(np.full((8, 8, 3), 200, np.uint8)))
+    Image.fromarray(np.full((8, 8, 3), 200, np.uint8)).save(tmp_path / "slide.png")
     text = BASE + '''cookie = "slide.png"
 noiseamp = 0.5
 [[light.blocker]]

@@ -228,12 +228,12 @@ FEATURE_FUNCS = {"cookie": "sample_bilinear", "noise": "sample_bilinear", "shado
 
 
 def test_unused_features_are_not_compiled():
-    from fogvol.uberlight import _eval_kernel, compiled_source
+    from fogvol.uberlight import compiled_source, evaluate_kernel
 
     plain = fv.Uberlight()  # spot, rounded, nothing else
     for noop in (dict(noiseamp=0.0, shearx=0.0, falloff=0.0, beamdistribution=0.0, blockers=[]), {}):
         evaluate(plain.replace(**noop), [[0, 0, 1.0]])
-    src = compiled_source(_eval_kernel(features_of(plain, shadow=False)))
+    src = compiled_source(evaluate_kernel(plain))
     for name in ("cookie", "noise", "blockers", "square"):
         assert FEATURE_FUNCS[name] not in src, name
     assert FEATURE_FUNCS["rounded"] in src
@@ -243,7 +243,7 @@ def test_unused_features_are_not_compiled():
     assert reads(src, "inv_axes")
     full = fv.Uberlight(noiseamp=0.5)
     evaluate(full, [[0, 0, 1.0]], full=True)
-    src_full = compiled_source(_eval_kernel(features_of(full, shadow=False, full=True)))
+    src_full = compiled_source(evaluate_kernel(full, full=True))
     for name in FEATURE_FUNCS.values():
         assert name in src_full, name
     for field in ("fall_far", "fall_near", "noise_mad", "cookie_scale", "beam", "shear"):

@@ -96,7 +96,7 @@ def _expand_swizzle(sw: str) -> str:
     return (sw + sw[-1] * 4)[:4]
 
 
-def parse_operand(tok: str, is_dst: bool, line_no: int, line: str, name: str) -> Operand:
+def parse_operand(tok: str, is_dst: bool, line_no: int, line: str, name: str, limits: dict = REG_LIMITS) -> Operand:
     m = _REG.match(tok.strip())
     if not m:
         raise AsmError(line_no, line, f"bad operand {tok.strip()!r}", name)
@@ -109,8 +109,8 @@ def parse_operand(tok: str, is_dst: bool, line_no: int, line: str, name: str) ->
         if not idx:
             raise AsmError(line_no, line, f"register {file} needs an index", name)
         index = int(idx)
-        if index >= REG_LIMITS[file]:
-            raise AsmError(line_no, line, f"{file}{index} out of range (ps_2_0 has {REG_LIMITS[file]})", name)
+        if index >= limits[file]:
+            raise AsmError(line_no, line, f"{file}{index} out of range (ps_2_0 has {limits[file]})", name)
     if is_dst:
         if neg:
             raise AsmError(line_no, line, "a destination cannot be negated", name)
@@ -129,7 +129,11 @@ def _split_operands(rest: str):
     return [p for p in (x.strip() for x in rest.split(",")) if p]
 
 
-def parse(text: str, name: str = "<listing>") -> Program:
+def parse(text: str, name: str = "<listing>", temps: int | None = None) -> Program:
+    """``temps``: allow that many temporaries instead of ps_2_0's 12 (to count and run a listing that
+    does not fit)."""
+    limits = REG_LIMITS if temps is None else {**REG_LIMITS, "r": temps}
+
     instrs, defs, decls = [], {}, {}
     seen_header = False
     for line_no, raw in enumerate(text.splitlines(), 1):
@@ -147,7 +151,7 @@ def parse(text: str, name: str = "<listing>") -> Program:
             ops = _split_operands(rest)
             if len(ops) != 5:
                 raise AsmError(line_no, raw, "def needs a constant register and four values", name)
-            reg = parse_operand(ops[0], False, line_no, raw, name)
+            reg = parse_operand(ops[0], False, line_no, raw, name, limits)
             if reg.file != "c":
                 raise AsmError(line_no, raw, "def defines c registers only", name)
             try:
@@ -166,7 +170,7 @@ def parse(text: str, name: str = "<listing>") -> Program:
                 raise AsmError(line_no, raw, f"cannot declare {tok!r}", name)
             if m.group(2) == "s" and kind not in ("2d", "cube", "volume"):
                 raise AsmError(line_no, raw, "samplers are declared dcl_2d, dcl_cube or dcl_volume", name)
-            reg = parse_operand(tok.split(".")[0], False, line_no, raw, name)
+            reg = parse_operand(tok.split(".")[0], False, line_no, raw, name, limits)
             decls[reg.name] = kind if m.group(2) == "s" else (m.group(4) or "xyzw")
             continue
         op, *mods = head.split("_")
@@ -186,11 +190,11 @@ def parse(text: str, name: str = "<listing>") -> Program:
         if len(ops) != want:
             raise AsmError(line_no, raw, f"{op} takes {want} operands, got {len(ops)}", name)
         if op == "texkill":
-            src = parse_operand(ops[0], False, line_no, raw, name)
+            src = parse_operand(ops[0], False, line_no, raw, name, limits)
             instrs.append(Instruction(op, None, [src], sat, line_no, raw.strip()))
             continue
-        dst = parse_operand(ops[0], True, line_no, raw, name)
-        srcs = [parse_operand(o, False, line_no, raw, name) for o in ops[1:]]
+        dst = parse_operand(ops[0], True, line_no, raw, name, limits)
+        srcs = [parse_operand(o, False, line_no, raw, name, limits) for o in ops[1:]]
         if op in SCALAR_OPS and any(len(set(s.swizzle)) != 1 for s in srcs):
             raise AsmError(line_no, raw, f"{op} reads a scalar: give its sources a replicate swizzle", name)
         if op in TEX_OPS:

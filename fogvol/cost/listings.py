@@ -125,22 +125,10 @@ def _emit(name: str, lines: list, features=None, hg=False) -> Listing:
             head.append(f"def {reg[s]}, " + ", ".join(_fmt(v) for v in LITERALS[s]))
     text = "\n".join([f"; {name}"] + head + body) + "\n"
     # registers beyond the hardware's are a fit problem, reported by the counts, not an error here
-    prog = parse(text, name) if all(int(reg[t][1:]) < 12 for t in temps) else _parse_loose(text, name)
+    prog = parse(text, name, temps=64)
     return Listing(name=name, text=text, program=prog,
                    inputs={reg[s]: s for s in inputs}, constants={int(reg[s][1:]): s for s in consts},
                    samplers={int(reg[s][1:]): s for s in samplers}, features=features, hg=hg)
-
-
-def _parse_loose(text: str, name: str) -> Program:
-    """Parse a listing that uses more temporaries than ps_2_0 has (to count and run it anyway)."""
-    from . import asm
-
-    saved = asm.REG_LIMITS["r"]
-    asm.REG_LIMITS["r"] = 64
-    try:
-        return parse(text, name)
-    finally:
-        asm.REG_LIMITS["r"] = saved
 
 
 def _fmt(v: float) -> str:

@@ -102,16 +102,16 @@ def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
     return PL.polygon_area(poly), rasterized, shaded, edge
 
 
-def frame_cost(scene: Scene, depth: np.ndarray, plane_sets: dict, precision: str = "fp24",
+def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str = "fp24",
                part: Part | None = None, shadows: bool = True) -> FrameCost:
-    """Cost of one frame. ``plane_sets`` maps light index -> (footprint, PlaneSet) as the renderer
-    placed them; ``depth`` is the frame's depth buffer (view depth per pixel)."""
+    """Cost of one frame. ``placements``: each light's Placement (footprint, planes) as the renderer
+    placed it (Renderer.place); ``depth`` is the frame's depth buffer (view depth per pixel)."""
     part = part or Part()
     cam = scene.camera
     hg = scene.medium.g != 0.0
     lights, clocks = [], 0.0
-    for i, light in enumerate(scene.lights):
-        fp, ps = plane_sets.get(i, (None, None))
+    for light, placed in zip(scene.lights, placements):
+        fp, ps = placed.footprint, placed.planes
         if ps is None:
             continue
         if not light.volumetric:
@@ -141,8 +141,7 @@ def scene_cost(scene: Scene, precision: str = "fp24", planes: int | None = None,
     R = Renderer(scene, device=device)
     try:
         depth, _, _ = R.primary()
-        n = planes or scene.render.planes
-        sets = {i: R.planes_for(l, depth, n, scene.render.placement) for i, l in enumerate(scene.lights)}
-        return frame_cost(scene, depth.numpy(), sets, precision, part, shadows=R.has_mesh)
+        placed = R.place(depth, planes=planes)
+        return frame_cost(scene, depth.numpy(), placed, precision, part, shadows=R.has_mesh)
     finally:
         R.close()

@@ -1,0 +1,321 @@
+"""The plane kernel: one light's sampling planes, seen per pixel.
+
+A pixel's ray is clipped to the light's six clip planes (the clipped plane polygons, seen per
+pixel), so the loop visits only the planes whose fragment at this pixel lies inside the light
+volume and in front of the depth buffer, back to front:
+
+    C <- S_k w_k + T C,   T = exp(-sigma_t ds),   w = (1 - T) / sigma_t  (slab-exact in-scatter)
+
+with ds the ray length between planes; the last slab in front of a surface ends at the surface.
+S_k is the fragment shader's output (fogvol.render.scattering). Blending is fp32 (the frame
+buffer); the shader runs in the scene's precision. The surface the pixel sees is lit by the same
+light function with its normal offset into the shadow map.
+
+The kernel is built from the stage functions below, in the order it runs them: the launch index's
+pixel, its ray and clip, the plane range, the fragment counters, an omni light's reach, the chunk
+of planes this thread takes, the end slabs, the march, the surface.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..kcache import specialized
+from ..options import RenderOptions
+from ..precision import fma, shader_ops
+from ..uberlight import LightParams, light_function
+from ..uberlight.features import Features
+from .device import (LightFrame, Split, View, image_plane, interleaved, light_interval, lower_bound, plane_sample,
+                     slab, slab_start, sphere_interval, udiv)
+from .scattering import scattering_functions
+
+
+def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions):
+    """The plane kernel of a light of feature set ``F``. ``hg``: Henyey-Greenstein phase;
+    ``stats``: per-plane fragment counters; ``equi``: the planes' bounds are searched (equiangular
+    placement) rather than computed from a uniform spacing; ``chunked``: each launch row is a
+    (row, chunk) of the light's scissor (fogvol.render.launch.chunk_rows's table), a chunk being
+    some of its pixels' planes, composited alone into ``partial``: for light footprints too small
+    to fill a GPU with one thread per pixel."""
+    key = (F.key(), hg, stats, equi, chunked) + options.kernel_key()
+    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options))
+
+
+def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions):
+    light = light_function(F)
+    O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
+    mul, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
+    sc = scattering_functions(F, hg)
+    distance_and_cos, in_scatter = sc.distance_and_cos, sc.in_scatter
+    full = F.full
+    strip_rows = options.cpu_strip
+
+    @wp.func(inline=True)
+    def planes_between(bounds: wp.array(dtype=float), j: float, lo: float, hi: float, start: float, inv: float,
+                       nk: int):
+        # (first, last): the planes whose samples lie in [lo, hi], none when last < first. Found in
+        # the bounds (equiangular) or from the spacing (uniform: an estimate to the rounding; the
+        # float is clamped first, so that a far bound keeps the int conversion defined)
+        if wp.static(equi):
+            return wp.vec2i(lower_bound(bounds, j, lo, nk), lower_bound(bounds, j, hi, nk) - 1)
+        lim = float(nk + 1)
+        return wp.vec2i(int(wp.ceil(wp.clamp((lo - start) * inv - j, -1.0, lim))),
+                        int(wp.floor(wp.clamp((hi - start) * inv - j, -1.0, lim))))
+
+    @wp.func(inline=True)
+    def launch_pixel(i: int, split: Split, chunk_rows: wp.array(dtype=wp.vec4i)):
+        # (tx, ty, chunk, owner, e): the one-dimensional launch index as the scissor's column and
+        # row (a multi-dimensional wp.tid() divides 64-bit indices: on a GPU a test and a branch
+        # around a called routine for each); a chunked light's row entry e = (row, chunk, chunks
+        # of the row, planes per chunk); the owner is the one thread per pixel that adds its
+        # counters and surface
+        width = split.width
+        rows = split.rows
+        ty_ = udiv(i, split.m_width, split.s_width)
+        tx_ = i - ty_ * width
+        if wp.static(F.cpu and not chunked):
+            # Strips of a few rows, taken column by column: a CPU thread runs its pixels one after
+            # another, and a pixel's samples touch as many cache lines of a shadow map; the
+            # previous column's lines are then still cached, where a whole row's are not
+            strip = width * wp.static(strip_rows)
+            sb = i / strip
+            q = i - sb * strip
+            h = wp.min(wp.static(strip_rows), rows - sb * wp.static(strip_rows))
+            tx_ = q / h
+            ty_ = sb * wp.static(strip_rows) + q - tx_ * h
+        c = int(0)
+        owner = True
+        e = wp.vec4i(0)
+        if wp.static(chunked):
+            e = chunk_rows[ty_]
+            ty_ = e[0]
+            c = e[1]
+            # the last chunk has the fewest planes (the remainder), so the surface's extra light
+            # evaluation lengthens the shortest of the pixel's threads
+            owner = c == e[2] - 1
+        return tx_, ty_, c, owner, e
+
+    @wp.func(inline=True)
+    def plane_range(bounds: wp.array(dtype=float), fr: LightFrame, j: float, s0: float, s1: float, s_surf: float,
+                    inv: float):
+        # (k_lo, k_ras, k_hi): the planes rasterized at this pixel, inside [s0, s1], and of them
+        # those in front of the surface (k_lo to k_hi), which are shaded
+        nk = fr.count
+        span = planes_between(bounds, j, s0, s1, fr.start, inv, nk)
+        k_lo = wp.max(span[0], 0)
+        k_ras = wp.min(span[1], nk - 1)
+        k_hi = k_ras
+        if s_surf < s1:
+            if wp.static(equi):
+                k_hi = lower_bound(bounds, j, s_surf, nk) - 1
+            else:
+                # the depth test compares the sample itself with the depth buffer: settle the
+                # estimate's rounding against the actual sample depths
+                k_hi = wp.clamp(int(wp.floor(mul(s_surf - fr.start, inv) - j)), -1, k_ras)
+                if k_hi + 1 <= k_ras:
+                    if plane_sample(bounds, k_hi + 1, j) < s_surf:
+                        k_hi = k_hi + 1
+                if k_hi >= 0:
+                    if plane_sample(bounds, k_hi, j) >= s_surf:
+                        k_hi = k_hi - 1
+        if fr.fog == 0:  # a surfaces-only light: no planes
+            k_ras = k_lo - 1
+            k_hi = k_lo - 1
+        return k_lo, k_ras, k_hi
+
+    @wp.func(inline=True)
+    def count_fragments(fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
+                        counts: wp.array2d(dtype=int), slot: int, nk: int, px: int, py: int, k_lo: int, k_ras: int,
+                        k_hi: int):
+        # The layers take atomic adds: one thread per pixel writes each, so the sum is the plain
+        # add's, but a GPU does not wait for the pixel's old value (a reduction, not a load). On a
+        # CPU Warp's atomic add is the plain read-modify-write.
+        if k_ras >= k_lo:
+            wp.atomic_add(fill, py, px, float(k_ras - k_lo + 1))
+            if wp.static(stats):
+                wp.atomic_add(counts, slot, k_lo, 1)
+                wp.atomic_add(counts, slot, k_ras + 1, -1)
+        if k_hi >= k_lo:
+            wp.atomic_add(shaded, py, px, float(k_hi - k_lo + 1))
+            if wp.static(stats):
+                wp.atomic_add(counts, slot, nk + 1 + k_lo, 1)
+                wp.atomic_add(counts, slot, nk + 1 + k_hi + 1, -1)
+
+    @wp.func(inline=True)
+    def within_reach(bounds: wp.array(dtype=float), fr: LightFrame, dl: wp.vec3, j: float, inv: float, k_lo: int,
+                     k_hi: int, cut: bool):
+        # (k_lo, k_hi, cut): outside an omni light's reach the depth window is exactly 0, so its
+        # fragments are not shaded: behind the reach C stays 0, and the slabs in front of it only
+        # attenuate, which the closing transmittance does in closed form
+        lo = k_lo
+        hi = k_hi
+        surface_cut = cut
+        if fr.reach > 0.0 and hi >= lo:
+            rv = sphere_interval(fr.origin, dl, fr.reach)
+            if rv[1] < rv[0]:
+                hi = lo - 1
+            else:
+                r = planes_between(bounds, j, rv[0], rv[1], fr.start, inv, fr.count)
+                if r[1] < hi:
+                    hi = r[1]
+                    surface_cut = False  # the slab the surface ends is not shaded
+                lo = wp.max(lo, r[0])
+        return lo, hi, surface_cut
+
+    @wp.func(inline=True)
+    def end_slabs(bounds: wp.array(dtype=float), fr: LightFrame, j: float, lr: float, s_surf: float, cut: bool,
+                  k_lo: int, k_hi: int, c_lo: int, c_hi: int):
+        # (T, w) of the uniform slabs and of the two that may differ: the first visited may end at
+        # the surface, and the eye may clip the start of plane 0's (no other: its start is >= half
+        # a spacing). Found here: written in the loop, the compiler evaluates the exponential for
+        # every fragment. A chunk finds only the end slabs it holds (chunk threads repeat their
+        # set-up).
+        uniform = slab(fr.sigma_t, mul(fr.spacing, lr))
+        first = uniform
+        last = uniform
+        if wp.static(not equi):
+            if c_hi == k_hi:
+                b_first = slab_start(bounds, k_hi, j)
+                if cut or b_first == 0.0:
+                    ds = mul(slab_start(bounds, k_hi + 1, j) - b_first, lr)
+                    if cut:
+                        ds = mul(s_surf - b_first, lr)
+                    first = slab(fr.sigma_t, ds)
+            if c_lo == k_lo:
+                b_last = slab_start(bounds, k_lo, j)
+                if b_last == 0.0:
+                    ds = mul(slab_start(bounds, k_lo + 1, j) - b_last, lr)
+                    last = slab(fr.sigma_t, ds)
+        return uniform, first, last
+
+    @wp.func(inline=True)
+    def march(bounds: wp.array(dtype=float), fr: LightFrame, lp: LightParams, dl: wp.vec3, dir_u: wp.vec3, lr: float,
+              j: float, s_surf: float, cut: bool, k_lo: int, k_hi: int, c_lo: int, c_hi: int, uniform: wp.vec2,
+              first: wp.vec2, last: wp.vec2, parallel: int):
+        # planes c_hi down to c_lo composited back to front, then carried to the eye through the
+        # slabs in front of them (closed form in a homogeneous medium: chunks are independent)
+        C = wp.vec3(0.0)
+        b_next = float(0.0)  # equiangular: where the slab behind the current one starts
+        if wp.static(equi):
+            b_next = slab_start(bounds, c_hi + 1, j)
+        for kk in range(c_hi - c_lo + 1):
+            k = c_hi - kk
+            T = uniform[0]
+            w = uniform[1]
+            if wp.static(equi):
+                b0 = slab_start(bounds, k, j)
+                ds = mul(b_next - b0, lr)
+                b_next = b0
+                if k == k_hi and cut:
+                    ds = mul(s_surf - b0, lr)
+                Tw = slab(fr.sigma_t, ds)
+                T = Tw[0]
+                w = Tw[1]
+            else:
+                if k == k_hi:
+                    T = first[0]
+                    w = first[1]
+                elif k == k_lo:
+                    T = last[0]
+                    w = last[1]
+            s = plane_sample(bounds, k, j)
+            P = fr.origin + s * dl
+            E = light(P, lp)
+            C = C * T
+            if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
+                L = in_scatter(E, P, dir_u, fr, parallel)  # C + L w, fused (see precision.fma)
+                C = wp.vec3(fma(L[0], w, C[0]), fma(L[1], w, C[1]), fma(L[2], w, C[2]))
+        return C * wp.exp(mul(mul(-fr.sigma_t, lr), slab_start(bounds, c_lo, j)))
+
+    @wp.func(inline=True)
+    def surface(fr: LightFrame, lp: LightParams, normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
+                px: int, py: int, dl: wp.vec3, dir_u: wp.vec3, lr: float, s_surf: float, parallel: int):
+        # the diffuse surface at the depth buffer's depth, lit by the light and seen through the
+        # fog; its point is offset along the normal by the shadow map's texel footprint
+        P = fr.origin + s_surf * dl
+        n = fr.to_light * normal[py, px]
+        dist = wp.length(P)
+        if parallel != 0:
+            dist = wp.max(P[2], 0.0)
+        P = P + n * (mul(fr.footprint[0], dist) + fr.footprint[1])
+        ndl = float(0.0)
+        if parallel != 0:
+            ndl = -dp3(n, fr.par_dir)
+        else:
+            ndl = mul(-dp3(n, P), rsq(mx(dp3(P, P), fr.tiny)))
+        out = wp.vec3(0.0)
+        if ndl > 0.0:
+            E = light(P, lp)
+            dc = distance_and_cos(P, dir_u, fr, parallel)
+            att = ex2(mul(mad(lr, s_surf, dc[0]), fr.att_log2))
+            k_d = mul(mul(ndl, att), 0.31830988618379067)
+            out = scl3(mul3(albedo[py, px], E), k_d)
+        return ndl > 0.0, out
+
+    @wp.kernel(enable_backward=False, module="unique", cuda_max_registers=options.cuda_max_registers,
+               module_options={"fuse_fp": F.precision == "fp32"})
+    def shade_light(view: View, x0: int, y0: int, slot: int, fr: LightFrame, lp: LightParams,
+                    depth: wp.array2d(dtype=float),
+                    normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
+                    fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
+                    fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
+                    counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
+                    partial: wp.array3d(dtype=wp.vec3), chunk_rows: wp.array(dtype=wp.vec4i), split: Split):
+        tx_, ty_, c, owner, e = launch_pixel(wp.tid(), split, chunk_rows)
+        px = tx_ + x0
+        py = ty_ + y0
+        parallel = int(wp.static(1 if F.parallel else 0))
+        if wp.static(full):
+            parallel = lp.parallel
+        sxy = image_plane(view, px, py)
+        v = wp.vec3(sxy[0], sxy[1], -1.0)
+        lr = wp.length(v)
+        # read before the clipping that may end the thread, so that the load's latency overlaps
+        # the clip planes' arithmetic instead of following it (a GPU issues in order)
+        s_surf = depth[py, px]
+        iv = light_interval(v, view.near, view.far, fr.clip0, fr.clip1, fr.clip2, fr.clip3, fr.clip4, fr.clip5)
+        s0 = iv[0]
+        s1 = iv[1]
+        if s1 < s0:
+            if wp.static(chunked):
+                partial[c, ty_, tx_] = wp.vec3(0.0)  # every chunk's sum is written: no clearing launch
+            return
+        dl = fr.dir_f + sxy[0] * fr.dir_x + sxy[1] * fr.dir_y
+        dir_u = dl * (1.0 / lr)
+
+        j = float(0.5)
+        if fr.jitter != 0:
+            j = interleaved(px, py)
+        inv = float(0.0)
+        if wp.static(not equi):
+            inv = fr.inv_spacing
+        k_lo, k_ras, k_hi = plane_range(bounds, fr, j, s0, s1, s_surf, inv)
+        if owner:
+            count_fragments(fill, shaded, counts, slot, fr.count, px, py, k_lo, k_ras, k_hi)
+        cut = s_surf < s1
+        if wp.static(full or F.omni):
+            k_lo, k_hi, cut = within_reach(bounds, fr, dl, j, inv, k_lo, k_hi, cut)
+        # this thread's planes: all of them, or one chunk of them
+        c_lo = k_lo
+        c_hi = k_hi
+        if wp.static(chunked):
+            c_lo = k_lo + c * e[3]
+            if not owner:
+                c_hi = wp.min(c_lo + e[3] - 1, k_hi)
+        if c_hi >= c_lo:
+            uniform, first, last = end_slabs(bounds, fr, j, lr, s_surf, cut, k_lo, k_hi, c_lo, c_hi)
+            C = march(bounds, fr, lp, dl, dir_u, lr, j, s_surf, cut, k_lo, k_hi, c_lo, c_hi, uniform, first, last,
+                      parallel)
+            if wp.static(chunked):
+                partial[c, ty_, tx_] = C
+            else:
+                wp.atomic_add(fog, py, px, C)
+        elif wp.static(chunked):
+            partial[c, ty_, tx_] = wp.vec3(0.0)
+
+        if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and owner:
+            lit, L = surface(fr, lp, normal, albedo, px, py, dl, dir_u, lr, s_surf, parallel)
+            if lit:
+                wp.atomic_add(surf, py, px, L)
+
+    return shade_light

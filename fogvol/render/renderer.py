@@ -1,0 +1,494 @@
+"""The Renderer: owns one scene's device arrays and renders frames of it.
+
+A frame is the primary rays (the depth buffer, normals, albedo), then per light its shadow map
+and its plane kernel (fogvol.render.plane_kernel), then the composite. On a CPU the launches run
+at once, in row bands; on a GPU they are recorded once and replayed (fogvol.launch.Replay), and a
+frame that repeats the last one runs as one captured graph.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from ..errors import FieldError, FogvolError
+from ..fields import boolean
+from ..kcache import load
+from ..launch import Bands, Replay, default_threads, run_ops, splits_planes
+from ..light import Uberlight
+from ..options import DEFAULT_OPTIONS, RenderOptions
+from ..scene import Scene
+from ..shadow import build_shadow_map
+from .device import View
+from .kernels import add_partials, composite, primary_rays
+from .keys import SceneKeys
+from .result import LightStats, RenderResult
+from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights
+from .values import make_split, make_view
+
+
+@dataclass(eq=False)
+class FrameBuffers:
+    """A frame's device layers: the two pairs the lights accumulate into (fog and surface,
+    fragments rasterized and shaded), the g-buffer and the beauty."""
+
+    layers: wp.array  # (2, H, W) vec3: fog, surface
+    counters: wp.array  # (2, H, W) float: fill, shaded
+    depth: wp.array
+    normal: wp.array
+    albedo: wp.array
+    beauty: wp.array
+    seen_by: tuple | None = None  # (camera key, geometry) its g-buffer was traced for
+    fog: wp.array = field(init=False)
+    surf: wp.array = field(init=False)
+    fill: wp.array = field(init=False)
+    shaded: wp.array = field(init=False)
+
+    def __post_init__(self):
+        self.fog, self.surf = self.layers[0], self.layers[1]
+        self.fill, self.shaded = self.counters[0], self.counters[1]
+
+    @staticmethod
+    def new(W: int, H: int, device, gbuffer: tuple | None = None) -> "FrameBuffers":
+        """Fresh cleared layers (one allocation and one clear per pair); ``gbuffer``: (depth,
+        normal, albedo) to use, else empty ones."""
+        if gbuffer is None:
+            gbuffer = (wp.empty((H, W), dtype=float, device=device), wp.empty((H, W), dtype=wp.vec3, device=device),
+                       wp.empty((H, W), dtype=wp.vec3, device=device))
+        return FrameBuffers(layers=wp.zeros((2, H, W), dtype=wp.vec3, device=device),
+                            counters=wp.zeros((2, H, W), dtype=float, device=device), depth=gbuffer[0],
+                            normal=gbuffer[1], albedo=gbuffer[2], beauty=wp.empty((H, W), dtype=wp.vec3, device=device))
+
+    def outputs(self) -> tuple:
+        return self.beauty, self.fog, self.surf, self.depth, self.fill, self.shaded
+
+
+@dataclass
+class RendererCounters:
+    """What a Renderer has done so far (read-only for callers): host work a repeated frame skips."""
+
+    frames: int = 0
+    lights_set_up: int = 0  # LightSetups made (a moved or changed light, or new settings)
+    primary_rays: int = 0  # g-buffers traced (a moved camera or changed meshes)
+    graphs_captured: int = 0  # repeated frames captured as one graph (GPU path)
+
+
+@dataclass(frozen=True)
+class FrameKeys:
+    """A frame's scene objects by key (fogvol.render.keys)."""
+
+    camera: object
+    medium: object
+    lights: tuple
+
+
+@dataclass
+class FrameMemo:
+    """The last replayed frame: repeated while its key holds."""
+
+    key: tuple
+    buffers: FrameBuffers
+    ops: list  # recorded launches and arrays to clear, in order
+    light_stats: list
+    setups: list  # kept with the ops: their arrays live while the ops may run
+    graph: object = None  # the ops captured, from their first rerun
+
+
+class Renderer:
+    """Renders frames of one scene (``set_scene`` moves to another state of it).
+
+    ``device``: "cpu" or "cuda:N". ``threads``: CPU threads (default: every core).
+    ``reuse_shadow_maps=False`` renders every frame from scratch (shadow maps included), as for a
+    light that moves every frame; otherwise a light's shadow map is kept while the light stays
+    where it is, and the primary rays' depth, normal and albedo while the camera and meshes do.
+    ``options``: how kernels are built and launched (fogvol.RenderOptions).
+    """
+
+    def __init__(self, scene: Scene, device: str = "cpu", threads: int | None = None, reuse_shadow_maps: bool = True,
+                 options: RenderOptions | None = None):
+        self.options = DEFAULT_OPTIONS if options is None else options
+        if not isinstance(self.options, RenderOptions):
+            raise FogvolError("must be a RenderOptions", field="options", value=options)
+        self.scene = scene
+        self.reuse_shadow_maps = reuse_shadow_maps
+        self.device = wp.get_device(device)
+        self.threads = threads or default_threads()
+        self.bands = Bands(self.device, self.threads)
+        self.keys = SceneKeys()
+        opt = self.options
+        self.replay = self.device.is_cuda if opt.replay is None else opt.replay
+        self._replay = Replay(self.device, self.device.is_cuda if opt.graphs is None else opt.graphs)
+        self._maps: dict = {}  # shadow maps by the light placement and shape they were made for
+        self._uploads: dict = {}  # textures already on the device
+        self._setup_cache: dict = {}
+        self._view_cache = None
+        dev = self.device
+        self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
+                            table=wp.zeros(1, dtype=wp.vec4i, device=dev), rows=wp.zeros(1, dtype=int, device=dev))
+        self._no_counts = wp.zeros((1, 1), dtype=int, device=dev)
+        self._buffers: FrameBuffers | None = None  # kept on the replay path, with its recorded launches
+        self._memo: FrameMemo | None = None
+        self._gbuffer: tuple | None = None  # ((camera key, geometry), (depth, normal, albedo)): the CPU's last
+        self._last_setups: list = []
+        self._compile_seconds = 0.0
+        self.counters = RendererCounters()
+        self._build_meshes(scene)
+
+    # -- scene ---------------------------------------------------------------------------------
+    @staticmethod
+    def _geometry_key(scene: Scene):
+        return tuple((m.file, id(m.vertices), id(m.mesh), m.to_world.tobytes(), m.albedo) for m in scene.meshes)
+
+    def _build_meshes(self, scene: Scene):
+        v, f, alb = scene.geometry()
+        self.has_mesh = len(f) > 0
+        if self.has_mesh:
+            self.mesh = wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
+                                indices=wp.array(f.ravel(), dtype=int, device=self.device))
+            self.face_albedo = wp.array(alb, dtype=wp.vec3, device=self.device)
+        else:
+            self.mesh = None
+            self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
+        self._geometry = self._geometry_key(scene)
+        self._maps.clear()
+        self._gbuffer = None
+        self._setup_cache = {}
+        self._replay.clear()
+
+    def set_scene(self, scene: Scene):
+        """Render another state of the scene (a frame of its animation): the meshes are rebuilt only
+        when they changed."""
+        if self._geometry_key(scene) != self._geometry:
+            self._build_meshes(scene)
+        self.scene = scene
+
+    def close(self):
+        self._memo = None
+        self.bands.close()
+
+    def light_setups(self) -> list:
+        """The LightSetup of each of the scene's lights in the last frame (None where not seen)."""
+        return list(self._last_setups)
+
+    @property
+    def graphs(self) -> bool:
+        """Whether repeated frames run as captured graphs (off for good once a capture fails)."""
+        return self._replay.graphs
+
+    @property
+    def captured_graph(self):
+        """The graph the last repeated frame ran as (None: none captured yet for this frame)."""
+        return None if self._memo is None else self._memo.graph
+
+    # -- pieces of a frame ---------------------------------------------------------------------
+    def _shadow_map(self, light: Uberlight):
+        """The light's shadow map, re-rendered only when the light's placement or shape changed
+        (the meshes are fixed for a Renderer)."""
+        key = (light.to_world.tobytes(), light.type, light.parallelrays, light.shearx, light.sheary,
+               light.outer_width, light.outer_height, light.shadow.resolution, light.shadow.slopebias)
+        if self.reuse_shadow_maps:
+            hit = self._maps.get(key)
+            if hit is not None:
+                return hit
+        sm = build_shadow_map(light, self.mesh, self.device, bands=self.bands)
+        if self.reuse_shadow_maps:
+            if len(self._maps) > 64:
+                self._maps.clear()
+            self._maps[key] = sm
+        return sm
+
+    def _view(self, cam_key=None) -> View:
+        cam = self.scene.camera
+        cam_key = self.keys(cam) if cam_key is None else cam_key
+        if self._view_cache is None or self._view_cache[0] != cam_key:
+            self._view_cache = (cam_key, make_view(cam))
+        return self._view_cache[1]
+
+    def _launch_rows(self, kernel, rect, make_inputs, block_dim=None, flat=False, bands=None):
+        """``kernel`` over the rows of ``rect`` in the CPU's bands; ``make_inputs(x0, y0, band,
+        rows)``: one band's inputs; ``flat``: a one-dimensional launch of the band's pixels."""
+        x0, y0, x1, y1 = rect
+        w = x1 - x0
+
+        def launch(a, b, band):
+            wp.launch(kernel, dim=(b - a) * w if flat else (b - a, w), inputs=make_inputs(x0, y0 + a, band, b - a),
+                      device=self.device, block_dim=block_dim)
+
+        self.bands.run(kernel, y1 - y0, launch, bands)
+
+    def primary(self, view: View | None = None):
+        """Primary rays: the depth buffer, normals and albedo as device arrays."""
+        cam = self.scene.camera
+        W, H = cam.width, cam.height
+        view = self._view() if view is None else view
+        depth = wp.empty((H, W), dtype=float, device=self.device)
+        normal = wp.empty((H, W), dtype=wp.vec3, device=self.device)
+        albedo = wp.empty((H, W), dtype=wp.vec3, device=self.device)
+        mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
+        self.counters.primary_rays += 1
+        self._launch_rows(primary_rays, (0, 0, W, H), lambda ox, oy, band, rows: [
+            view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
+        return depth, normal, albedo
+
+    def place(self, depth=None, planes: int | None = None, placement: str | None = None, rows: bool = False) -> list:
+        """A Placement (footprint, planes, and with ``rows`` each row's plane bound) of each of the
+        scene's lights, against ``depth`` (a device depth buffer; default: the primary rays')."""
+        fs = self._settings(planes, None, None, None, placement, False, False)
+        depth = self.primary()[0] if depth is None else depth
+        return place_lights(self.scene.lights, self.scene.camera, self._view(), depth, fs.planes, fs.placement,
+                            self.device, rows=rows)
+
+    def _settings(self, planes, precision, rounding, jitter, placement, stats, full) -> FrameSettings:
+        """The frame's settings: the scene's [render] table overridden by render()'s arguments,
+        which are validated exactly as the table is."""
+        given = dict(planes=planes, precision=precision, rounding=rounding, jitter=jitter, placement=placement)
+        try:
+            rs = self.scene.render.replace(**{k: v for k, v in given.items() if v is not None})
+            stats, full = boolean("stats", stats), boolean("full", full)
+        except FieldError as e:
+            raise FogvolError(e.reason, field=f"Renderer.render({e.field})", value=e.value) from None
+        return FrameSettings(planes=rs.planes, precision=rs.precision, rounding=rs.rounding, jitter=rs.jitter,
+                             placement=rs.placement, stats=stats, full=full)
+
+    def _setups(self, depth, fs: FrameSettings, keys: FrameKeys, before_place=None) -> list:
+        """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
+        and settings stay the same, so a repeated frame spends its host time on launches only."""
+        sc = self.scene
+        full_keys = [(lk, keys.camera, keys.medium, self._geometry, fs) for lk in keys.lights]
+        if not self.reuse_shadow_maps:  # nothing carries over between frames
+            self._setup_cache.clear()
+        missing = [i for i, k in enumerate(full_keys) if k not in self._setup_cache]
+        if missing:
+            if before_place is not None:
+                before_place()  # the depth buffer is read for the planes' far end
+            split = splits_planes(self.options, self.device)
+            placed = place_lights([sc.lights[i] for i in missing], sc.camera, self._view(keys.camera), depth,
+                                  fs.planes, fs.placement, self.device, rows=split)
+            if len(self._setup_cache) > 256:
+                self._setup_cache.clear()
+            ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
+                               has_mesh=self.has_mesh, split_planes=split, bands=self.bands, uploads=self._uploads,
+                               unused=self._unused)
+            for i, p in zip(missing, placed):
+                light = sc.lights[i]
+                setup = None
+                if p.planes is not None:
+                    sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
+                    setup = make_setup(light, p, ctx, fs, sm)
+                    self.counters.lights_set_up += 1
+                    bd = self.options.cuda_block_dim if self.device.is_cuda else None
+                    self._compile_seconds += load(setup.kernel, self.device, bd, setup.features.describe())
+                self._setup_cache[full_keys[i]] = setup
+        return [self._setup_cache[k] for k in full_keys]
+
+    def _light_inputs(self, setup: LightSetup, view: View, buf: FrameBuffers, counts):
+        """make_inputs for a light's plane launch (see _launch_rows)."""
+        x0, y0, x1, y1 = setup.rect
+
+        def inputs(ox=x0, oy=y0, band=0, rows=y1 - y0):
+            return [view, ox, oy, band, setup.frame, setup.params, buf.depth, buf.normal, buf.albedo, buf.fog,
+                    buf.surf, buf.fill, buf.shaded, counts, setup.bounds, setup.partial, setup.table,
+                    make_split(x1 - x0, rows)]
+
+        return inputs
+
+    def _sums_inputs(self, setup: LightSetup, buf: FrameBuffers):
+        x0, y0 = setup.rect[:2]
+        return lambda: [setup.partial, setup.row_chunks, x0, y0, buf.fog]
+
+    def _composite_inputs(self, view: View, buf: FrameBuffers, folded: LightSetup | None):
+        """make_inputs of the composite; ``folded``: the frame's last light when it is chunked,
+        whose chunks the composite sums (a small light's cost on a GPU is mostly fixed: this saves
+        it a launch)."""
+        rs, sigma_t = self.scene.render, float(self.scene.medium.sigma_t)
+        bg = wp.vec3(*rs.background)
+        fold = [self._unused["partial"], self._unused["rows"], wp.vec4i(0)]
+        if folded is not None:
+            fx0, fy0, fx1, fy1 = folded.rect
+            fold = [folded.partial, folded.row_chunks, wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
+        return lambda ox=0, oy=0, band=0, rows=0: [view, ox, oy, bg, sigma_t, buf.fog, buf.surf, buf.depth,
+                                                   buf.beauty] + fold
+
+    @staticmethod
+    def _folded(setups: list) -> int | None:
+        # the last light's chunks are summed by the composite launch (the fog's sums keep their
+        # order); by index: two equal lights share one setup, and its partial sums' buffer
+        seen = [i for i, s in enumerate(setups) if s is not None]
+        return seen[-1] if seen and setups[seen[-1]].n_chunks > 1 else None
+
+    def _counts(self, fs: FrameSettings):
+        # the per-plane counters are written only by the stats variant, one row per CPU band
+        if fs.stats:
+            return wp.zeros((self.bands.count, 2 * fs.planes + 2), dtype=int, device=self.device)
+        return self._no_counts
+
+    @staticmethod
+    def _light_stats(setup: LightSetup, fs: FrameSettings) -> LightStats:
+        ps = setup.planes
+        return LightStats(features=setup.features.describe(), planes=fs.planes, placement=ps.kind,
+                          plane_bounds=ps.bounds, rect=setup.rect)
+
+    @staticmethod
+    def _read_counts(pending: list, planes: int):
+        for st, counts in pending:  # read once every light has been launched
+            c = counts.numpy().sum(axis=0)
+            st.per_plane_rasterized = np.cumsum(c[:planes + 1])[:planes]
+            st.per_plane_shaded = np.cumsum(c[planes + 1:])[:planes]
+            st.fragments_rasterized = int(st.per_plane_rasterized.sum())
+            st.fragments_shaded = int(st.per_plane_shaded.sum())
+
+    # -- one frame -----------------------------------------------------------------------------
+    def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
+               jitter: bool | None = None, placement: str | None = None, stats: bool = False,
+               full: bool = False, to_host: bool = True) -> RenderResult:
+        """Render one frame. The arguments override the scene's [render] table (None: the table's)
+        and are checked as it is. ``stats`` adds per-plane fragment counters (a kernel variant);
+        ``full`` forces every light through the kernel with all features compiled in;
+        ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished; on a
+        GPU they are the Renderer's own buffers, overwritten by its next frame, and on either device
+        the depth layer is the one the next frames reuse while the camera and meshes stay."""
+        t0 = time.perf_counter()
+        self._compile_seconds = 0.0
+        fs = self._settings(planes, precision, rounding, jitter, placement, stats, full)
+        sc = self.scene
+        keys = FrameKeys(camera=self.keys(sc.camera), medium=self.keys(sc.medium),
+                         lights=tuple(map(self.keys, sc.lights)))
+        view = self._view(keys.camera)
+        self.counters.frames += 1
+        if self.replay and self.bands.pool is None and not fs.stats:
+            return self._render_replayed(t0, fs, keys, view, to_host)
+        return self._render_direct(t0, fs, keys, view, to_host)
+
+    def _render_direct(self, t0, fs: FrameSettings, keys: FrameKeys, view: View, to_host: bool) -> RenderResult:
+        """Every launch at once, planes and composite in row bands (the CPU's path)."""
+        cam = self.scene.camera
+        seen_by = (keys.camera, self._geometry)
+        g = self._gbuffer
+        if not (self.reuse_shadow_maps and g is not None and g[0] == seen_by):
+            g = (seen_by, self.primary(view))
+            self._gbuffer = g if self.reuse_shadow_maps else None
+        buf = FrameBuffers.new(cam.width, cam.height, self.device, gbuffer=g[1])
+        setups = self._last_setups = self._setups(buf.depth, fs, keys)
+        last = self._folded(setups)
+        light_stats, pending = [], []
+        bd = self.options.cuda_block_dim if self.device.is_cuda else None
+        for i, setup in enumerate(setups):
+            if setup is None:
+                continue
+            counts = self._counts(fs)
+            inputs = self._light_inputs(setup, view, buf, counts)
+            x0, y0, x1, y1 = setup.rect
+            if setup.n_chunks > 1:
+                wp.launch(setup.kernel, dim=setup.launch_rows * (x1 - x0), inputs=inputs(), device=self.device,
+                          block_dim=bd)
+                if i != last:
+                    wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=self._sums_inputs(setup, buf)(),
+                              device=self.device)
+            else:
+                self._launch_rows(setup.kernel, setup.rect, inputs, block_dim=bd, flat=True)
+            light_stats.append(self._light_stats(setup, fs))
+            pending.append((light_stats[-1], counts))
+        if fs.stats:
+            self._read_counts(pending, fs.planes)
+        # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
+        # under the GIL) would otherwise be a good part of the work
+        folded = setups[last] if last is not None else None
+        self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
+                          bands=self.threads)
+        depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
+        return self._result(t0, buf.outputs(), to_host, fs, light_stats,
+                            kept=(False, False, False, depth_kept, False, False))
+
+    def _render_replayed(self, t0, fs: FrameSettings, keys: FrameKeys, view: View, to_host: bool) -> RenderResult:
+        """Recorded launches, replayed (the GPU's path); a frame that repeats the last one reruns
+        them as a captured graph, with no per-light host work."""
+        sc = self.scene
+        memo_key = None
+        if self.reuse_shadow_maps:
+            memo_key = (keys, self.keys(sc.render), self._geometry, fs)
+            m = self._memo
+            if m is not None and m.key == memo_key and m.buffers is self._buffers:
+                graph = self._replay.rerun(m.ops, m.graph)
+                self.counters.graphs_captured += graph is not None and m.graph is None
+                m.graph = graph
+                return self._result(t0, m.buffers.outputs(), to_host, fs, [st.copy() for st in m.light_stats])
+        b = self._frame_buffers(sc.camera.width, sc.camera.height)
+        ops = [b.layers, b.counters]
+        # The primary rays depend on the camera and the meshes only: a frame that changes neither
+        # (a light's animation, a static scene) keeps the last frame's depth, normal and albedo.
+        seen_by = (keys.camera, self._geometry)
+        traced = not (self.reuse_shadow_maps and b.seen_by == seen_by)
+        if traced:  # ops[0]
+            self.counters.primary_rays += 1
+            mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
+            ops.insert(0, self._replay.record("primary", (view, self.mesh), primary_rays, b.depth.shape, lambda: [
+                view, 0, 0, mesh_id, int(self.has_mesh), self.face_albedo, b.depth, b.normal, b.albedo]))
+            b.seen_by = seen_by if self.reuse_shadow_maps else None
+        flushed = []
+
+        def flush():  # a light's new setup reads the depth buffer: the ops so far run first
+            run_ops(ops)
+            ops.clear()
+            flushed.append(True)  # the ops are no longer the whole frame's
+
+        setups = self._last_setups = self._setups(b.depth, fs, keys, before_place=flush)
+        last = self._folded(setups)
+        light_stats = []
+        for i, setup in enumerate(setups):
+            if setup is None:
+                continue
+            x0, y0, x1, y1 = setup.rect
+            inputs = self._light_inputs(setup, view, b, self._no_counts)
+            ops.append(self._replay.record(("light", i), (view, setup, b), setup.kernel,
+                                           setup.launch_rows * (x1 - x0), inputs,
+                                           block_dim=self.options.cuda_block_dim if self.device.is_cuda else None))
+            if setup.n_chunks > 1 and i != last:
+                ops.append(self._replay.record(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0),
+                                               self._sums_inputs(setup, b)))
+            light_stats.append(self._light_stats(setup, fs))
+        folded = setups[last] if last is not None else None
+        name = ("composite", tuple(sc.render.background), float(sc.medium.sigma_t))
+        ops.append(self._replay.record(name, (view, b, folded), composite, b.depth.shape,
+                                       self._composite_inputs(view, b, folded)))
+        run_ops(ops)
+        # (a replay needs no primary rays: the same camera and meshes; without a flush the ops are
+        # the whole frame's, so a traced frame's first op is its primary launch)
+        if memo_key is not None and not flushed:
+            self._memo = FrameMemo(memo_key, b, ops[1:] if traced else ops, light_stats, setups)
+        else:
+            self._memo = None
+        return self._result(t0, b.outputs(), to_host, fs, light_stats)
+
+    def _frame_buffers(self, W: int, H: int) -> FrameBuffers:
+        """The replay path's frame buffers, kept between frames (and the launches that write them)."""
+        b = self._buffers
+        if b is None or b.depth.shape != (H, W):
+            b = self._buffers = FrameBuffers.new(W, H, self.device)
+            self._replay.clear()
+        return b
+
+    def _result(self, t0, layers: tuple, to_host: bool, fs: FrameSettings, light_stats, kept=True) -> RenderResult:
+        """The frame's result from its layers (beauty, fog, surface, depth, fill, shaded); ``kept``
+        (for all layers, or a tuple of one per layer): they are the Renderer's own buffers, which
+        its later frames overwrite or reuse. Compiling kernels is not counted in ``seconds``."""
+        if to_host:
+            # a CPU array's numpy() is a view: kept buffers are copied out
+            keep = kept if isinstance(kept, tuple) else (kept,) * len(layers)
+            arrays = [a.numpy().copy() if k and self.device.is_cpu else a.numpy() for a, k in zip(layers, keep)]
+        else:
+            wp.synchronize_device(self.device)
+            arrays = list(layers)
+        seconds = time.perf_counter() - t0 - self._compile_seconds
+        return RenderResult(*arrays, seconds=seconds, planes=fs.planes, precision=fs.precision, lights=light_stats)
+
+
+def render(scene: Scene, device: str = "cpu", options: RenderOptions | None = None, **kwargs) -> RenderResult:
+    """One frame of ``scene`` (a Renderer made for it and closed); ``kwargs``: Renderer.render's."""
+    r = Renderer(scene, device=device, options=options)
+    try:
+        return r.render(**kwargs)
+    finally:
+        r.close()

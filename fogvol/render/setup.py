@@ -1,0 +1,161 @@
+"""A light's set-up for one frame: where it is on screen and in depth, its sampling planes, its
+feature set and constants, its frame struct, its kernel and how its planes are split over
+threads. Made on the host once and kept while the light, the camera and the settings stay."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .. import planes as PL
+from ..launch import Bands, Chunks, chunks_for, planes_in
+from ..light import Uberlight
+from ..options import RenderOptions
+from ..uberlight import Features, LightParams, features_of, light_constants, to_params
+from .device import LightFrame, View
+from .kernels import rect_extent, rect_max
+from .plane_kernel import plane_kernel
+from .values import light_frame
+
+
+@dataclass(frozen=True)
+class FrameSettings:
+    """The settings one frame is rendered with (the scene's [render] table, overridden by the
+    arguments of Renderer.render and validated as the table is)."""
+
+    planes: int
+    precision: str
+    rounding: str
+    jitter: bool
+    placement: str
+    stats: bool = False
+    full: bool = False
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A light's footprint and planes (None when nothing of it is seen); ``rows``: per row of its
+    scissor, an upper bound of a pixel's planes there (for the chunks), or None."""
+
+    footprint: PL.LightFootprint
+    planes: PL.PlaneSet | None
+    rows: np.ndarray | None = None
+
+
+@dataclass(eq=False)
+class LightSetup:
+    """Everything a light's launch needs that does not change while it stays."""
+
+    footprint: PL.LightFootprint
+    planes: PL.PlaneSet
+    features: Features
+    params: LightParams
+    frame: LightFrame
+    kernel: object
+    bounds: wp.array  # the planes' slab bounds, one extrapolated past the last plane (see slab_start)
+    chunks: Chunks | None  # None: one thread per pixel
+    partial: wp.array  # (chunks, rows, cols): the chunks' sums, when chunked
+    table: wp.array  # Chunks.table on the device
+    row_chunks: wp.array  # Chunks.per_row on the device
+
+    @property
+    def rect(self) -> tuple:
+        return self.footprint.rect
+
+    @property
+    def n_chunks(self) -> int:
+        return 1 if self.chunks is None else self.chunks.most
+
+    @property
+    def launch_rows(self) -> int:
+        x0, y0, x1, y1 = self.rect
+        return len(self.chunks.table) if self.n_chunks > 1 else y1 - y0
+
+
+def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, placement: str, device,
+                 rows: bool = False) -> list:
+    """A Placement per light: its planes through its volume inside the camera frustum and in front
+    of the farthest surface seen inside its scissor; with ``rows``, each row's plane bound from the
+    span of its pixels' clipped rays. One depth pass per light, one read-back for all."""
+    fps = [PL.footprint(light, cam) for light in lights]
+    n = max(len(lights), 1)
+    at = [n] * (len(lights) + 1)  # where each light's rows begin in ext
+    for i, fp in enumerate(fps):
+        at[i + 1] = at[i] + (2 * (fp.rect[3] - fp.rect[1]) if rows and fp.visible else 0)
+    ext = np.zeros(at[-1], np.float32)
+    for i, fp in enumerate(fps):
+        h = (at[i + 1] - at[i]) // 2
+        ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]] = np.inf, -np.inf
+    ext = wp.array(ext, dtype=float, device=device)
+    clips = (wp.array(np.concatenate([fp.halfspaces for fp in fps]).astype(np.float32), dtype=wp.vec4,
+                      device=device) if rows and fps else None)
+    for i, fp in enumerate(fps):
+        if fp.visible:
+            x0, y0, x1, y1 = fp.rect
+            if rows:
+                wp.launch(rect_extent, dim=(y1 - y0, x1 - x0), inputs=[view, depth, x0, y0, i, clips, at[i], y1 - y0,
+                                                                       ext], device=device)
+            else:
+                wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, i, ext], device=device)
+    ext = ext.numpy()
+    out = []
+    for i, (light, fp) in enumerate(zip(lights, fps)):
+        if not fp.visible:
+            out.append(Placement(fp, None))
+            continue
+        kind = PL.placement_for(light, placement)
+        focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
+        ps = PL.place_planes(fp, planes, float(ext[i]), kind, focus)
+        est = None
+        if rows and ps is not None:
+            h = (at[i + 1] - at[i]) // 2
+            # (a light that lights surfaces only has no planes to split)
+            est = (planes_in(ps.bounds, ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]]) if light.volumetric
+                   else np.zeros(h, int))
+        out.append(Placement(fp, ps, est))
+    return out
+
+
+@dataclass
+class SetupContext:
+    """What a light's set-up takes from its Renderer."""
+
+    cam: object
+    medium: object
+    device: object
+    options: RenderOptions
+    has_mesh: bool
+    split_planes: bool  # lights' planes may be split over threads (launch.splits_planes)
+    bands: Bands  # a CPU's row bands (the shadow map's bounds are made in them)
+    uploads: dict  # textures already on the device
+    unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
+
+
+def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: FrameSettings, shadow_map) -> LightSetup:
+    """The set-up of a seen light (``placed.planes`` is not None); ``shadow_map`` or None."""
+    dev, options = ctx.device, ctx.options
+    F = features_of(light, fs.precision, fs.rounding, shadow=ctx.has_mesh, full=fs.full,
+                    cpu=options.cpu_variant(dev), options=options)
+    if shadow_map is not None and F.footprint_bounds:
+        shadow_map.bounds(F.bounds_block, ctx.bands)  # kept with the map; light_constants reads it
+    lp = to_params(light, light_constants(light, F, shadow_map), dev, ctx.uploads)
+    fp, ps = placed.footprint, placed.planes
+    fr = light_frame(light, ctx.cam, fp, ps, ctx.medium, fs.precision, fs.rounding, shadow_map, fs.jitter,
+                     options.reach_margin)
+    x0, y0, x1, y1 = fp.rect
+    chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if ctx.split_planes else None
+    n_chunks = 1 if chunks is None else chunks.most
+    kernel = plane_kernel(F, hg=(ctx.medium.g != 0.0) or fs.full, stats=fs.stats, equi=ps.kind == "equiangular",
+                          chunked=n_chunks > 1, options=options)
+    b = ps.bounds
+    b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
+    bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)
+    partial, table, row_chunks = ctx.unused["partial"], ctx.unused["table"], ctx.unused["rows"]
+    if n_chunks > 1:
+        partial = wp.empty((n_chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=dev)
+        table = wp.array(chunks.table, dtype=wp.vec4i, device=dev)
+        row_chunks = wp.array(chunks.per_row, dtype=int, device=dev)
+    return LightSetup(footprint=fp, planes=ps, features=F, params=lp, frame=fr, kernel=kernel, bounds=bounds,
+                      chunks=chunks if n_chunks > 1 else None, partial=partial, table=table, row_chunks=row_chunks)

@@ -1,0 +1,171 @@
+"""The GPU's path, forced on a one-thread CPU Renderer: launches recorded once and replayed, kept
+frame buffers and g-buffer, and repeated frames run as one captured graph. Every frame equals a
+fresh Renderer's."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+import fogvol as fv
+from fogvol import Renderer, RenderOptions
+from conftest import scene_path, small
+
+
+def test_chunked_planes_replayed_over_frames():
+    """The GPU's path: chunked planes with kept buffers and replayed launches (forced on a one-thread
+    CPU Renderer). The partial sums are cleared every frame, so a frame whose light has moved
+    holds nothing of the last one's."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 96, 54)
+    R = Renderer(sc, threads=1, options=RenderOptions(plane_chunks=5, replay=True))
+    ref = Renderer(sc, threads=1)
+    light = sc.lights[0]
+    for scene in (sc, sc.replace(lights=[light.replace(intensity=0.25 * light.intensity)]), sc):
+        R.set_scene(scene)
+        ref.set_scene(scene)
+        got, want = R.render(planes=48), ref.render(planes=48)
+        assert np.abs(got.fog - want.fog).max() <= 2e-6 * want.fog.max()
+        assert np.array_equal(got.surface, want.surface)
+
+
+def test_repeated_frame_sees_a_light_changed_in_place():
+    """A repeated frame skips its host work (no light is set up again), but not a light changed in
+    place: a scalar field set anew, its placement matrix edited element by element, or its shadow
+    settings. Each change shows in the very next frame, as a fresh Renderer renders it."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
+    R = Renderer(sc, threads=1, options=RenderOptions(plane_chunks=3, replay=True))
+    light = sc.lights[0]
+
+    def check():
+        got = R.render(planes=32)
+        want = Renderer(sc, threads=1, options=RenderOptions(plane_chunks=3)).render(planes=32)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fill, want.fill)
+        return got.beauty
+
+    def repeats():  # a changed light's first frame sets it up between launches, its second is kept
+        check()
+        n = R.counters.lights_set_up
+        frames = [check() for _ in range(3)]
+        assert R.counters.lights_set_up == n and all(np.array_equal(f, frames[0]) for f in frames)
+        return frames[0]
+
+    check()
+    before = repeats()
+    light.intensity = 0.5 * light.intensity
+    after = check()
+    assert after.max() < 0.9 * before.max()
+    before = repeats()
+    light.to_world[:3, 3] += light.to_world[:3, 2] * 0.3  # along the light's axis
+    assert not np.array_equal(check(), before)
+    before = repeats()
+    light.shadow.enabled = not light.shadow.enabled
+    assert not np.array_equal(check(), before)
+    repeats()
+
+
+def cpu_captures() -> bool:
+    """Whether this Warp replays a graph captured on a CPU (1.20 and later)."""
+    try:
+        wp.capture_begin("cpu")
+        wp.capture_end("cpu")
+    except Exception:  # noqa: BLE001 (an older Warp: captures are CUDA's only)
+        return False
+    return True
+
+
+@pytest.mark.parametrize("chunks", [None, 4])
+def test_repeated_frames_run_as_one_graph(chunks):
+    """A frame that repeats the last one runs its launches as one captured graph (on a GPU; here
+    forced on a one-thread CPU Renderer). The graph is captured at the first repeat and reused,
+    it reruns every launch (layers scribbled over between frames are cleared and drawn again),
+    its frames equal a fresh Renderer's, and a light changed in place drops it."""
+    if not cpu_captures():
+        pytest.skip("this Warp captures graphs on CUDA devices only")
+    sc = small(fv.load_scene(scene_path("stage_spot")), 64, 36)
+    R = Renderer(sc, threads=1, options=RenderOptions(plane_chunks=chunks, replay=True, graphs=True))
+    light = sc.lights[0]
+
+    def frame():
+        got = R.render(planes=32)
+        want = Renderer(sc, threads=1, options=RenderOptions(plane_chunks=chunks)).render(planes=32)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fill, want.fill)
+        return got
+
+    def graph_now():
+        return R.captured_graph
+
+    frame()  # sets the light up: not a whole frame's ops
+    frame()  # the frame's ops, run as they are recorded: not captured
+    assert graph_now() is None
+    frame()
+    graph = graph_now()
+    assert graph is not None and R.counters.graphs_captured == 1
+    kept = R.render(planes=32, to_host=False)  # the Renderer's own buffers, scribbled over
+    for layer in (kept.fog, kept.surface):
+        layer.fill_(wp.vec3(7.0, 7.0, 7.0))
+    kept.fill.fill_(3.0)
+    kept.shaded.fill_(3.0)
+    kept.beauty.zero_()
+    again = frame()
+    assert graph_now() is graph and again.beauty.max() > 0.0
+    light.intensity = 0.5 * light.intensity
+    frame()
+    frame()
+    assert not graph_now()
+    frame()
+    assert graph_now() and graph_now() is not graph
+
+
+def test_a_device_that_cannot_capture_launches_one_by_one(monkeypatch):
+    """Where a capture cannot begin, the repeated frame runs its launches one by one, renders the
+    same image, and later frames do not try again."""
+    sc = small(fv.load_scene(scene_path("stage_spot")), 48, 27)
+    R = Renderer(sc, threads=1, options=RenderOptions(replay=True, graphs=True))
+    tries = []
+
+    def refuse(*a, **k):
+        tries.append(1)
+        raise RuntimeError("no capture here")
+
+    monkeypatch.setattr(wp, "capture_begin", refuse)
+    want = Renderer(sc, threads=1).render(planes=24).beauty
+    for _ in range(4):
+        assert np.array_equal(R.render(planes=24).beauty, want)
+    assert len(tries) == 1 and not R.graphs
+
+
+@pytest.mark.parametrize("replay", [False, True])
+def test_kept_primary_rays_follow_the_camera_and_meshes(replay):
+    """A frame that changes neither the camera nor the meshes keeps the last frame's depth, normal
+    and albedo (no primary rays), and only then: a moved camera or a mesh taken away shows in the
+    very next frame as a fresh Renderer renders it, and a caller's edit of a returned depth layer
+    does not reach the kept one."""
+    sc = small(fv.load_scene(scene_path("lantern_omni")), 64, 36)
+    R = Renderer(sc, threads=1, options=RenderOptions(replay=replay))
+
+    def check(scene):
+        R.set_scene(scene)
+        got = R.render(planes=32)
+        want = Renderer(scene, threads=1).render(planes=32)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.depth, want.depth)
+        return got
+
+    def rays():  # frames that traced primary rays so far (either path)
+        return R.counters.primary_rays
+
+    first = check(sc)
+    n = rays()
+    assert n == 1
+    first.depth[:] = 0.0  # the caller's copy
+    light = sc.lights[0]
+    moved = sc.replace(lights=[light.replace(intensity=0.5 * light.intensity)])
+    check(moved)
+    assert rays() == n  # a light's change keeps them
+    cam = sc.camera
+    turned = moved.replace(camera=cam.replace(look_at=tuple(np.asarray(cam.look_at) + [0.4, 0.0, 0.0])))
+    check(turned)
+    assert rays() == n + 1
+    check(turned.replace(meshes=turned.meshes[1:]))
+    assert rays() == n + 2
+    every = Renderer(sc, threads=1, reuse_shadow_maps=False, options=RenderOptions(replay=replay))
+    r1, r2 = every.render(planes=16), every.render(planes=16)
+    assert np.array_equal(r1.beauty, r2.beauty)
