@@ -302,7 +302,9 @@ class ShaderOps:
 
     The light model is written in these operations, so the fp24 variant rounds exactly where the
     pixel shader would (after every instruction) and the fp32 variant runs the same sequence
-    unrounded. ``pow`` is the ps_2_0 macro: log, mul, exp, each rounded. ``hardware_fp32``: on a
+    unrounded. ``pow`` is the ps_2_0 macro: log, mul, exp, each rounded. The Warp functions of
+    add, sub, mul and pow are named with a trailing "_" (the attributes without it): Warp resolves
+    the operators + - * ** to a function of the enclosing scope with the operator's name. ``hardware_fp32``: on a
     GPU, fp32's rcp, rsq, ex2 and lg2 are the hardware's approximations (see rcp_hw), else the
     IEEE operations (RenderOptions.hardware_fp32).
     """
@@ -312,15 +314,15 @@ class ShaderOps:
         self.precision, self.mode, self.round = precision, mode, R
 
         @wp.func(inline=True)
-        def add(a: float, b: float):
+        def add_(a: float, b: float):
             return R(a + b)
 
         @wp.func(inline=True)
-        def sub(a: float, b: float):
+        def sub_(a: float, b: float):
             return R(a - b)
 
         @wp.func(inline=True)
-        def mul(a: float, b: float):
+        def mul_(a: float, b: float):
             return R(a * b)
 
         fused = precision == "fp32"
@@ -360,7 +362,7 @@ class ShaderOps:
 
         @wp.func(inline=True)
         def pow_(a: float, b: float):
-            return ex2(mul(lg2(a), b))
+            return ex2(mul_(lg2(a), b))
 
         @wp.func(inline=True)
         def mn(a: float, b: float):

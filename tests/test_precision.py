@@ -116,3 +116,41 @@ def test_hardware_fp32_ops_leave_the_cpu_exact():
     ieee = evaluate(light, P_, options=RenderOptions(hardware_fp32=False))
     assert np.any(hw != 0.0)
     assert np.array_equal(hw, ieee)
+
+
+def test_only_the_shader_rounds_its_operations():
+    """In the fp24 kernels the rounded add, sub and mul (ShaderOps) are called only where the code
+    names them: the operators + - * between floats stay fp32 (texture coordinates from the
+    interpolators, texel addressing, the frame buffer's slab arithmetic). Warp resolves an operator
+    to any function of the enclosing scope named add, sub or mul, which once rounded those too; the
+    check reads the C++ Warp generated, each call against the source line it comes from."""
+    import re
+
+    import fogvol as fv
+    from fogvol.uberlight import compiled_source, evaluate, evaluate_kernel
+    from conftest import scene_path, small
+
+    kernels = []
+    for name in ("stage_spot", "lantern_omni", "dusty_room"):
+        R = fv.Renderer(small(fv.load_scene(scene_path(name)), 16, 9), threads=1)
+        for full in (False, True):
+            R.render(planes=4, precision="fp24", full=full)
+            kernels += [s.kernel for s in R.light_setups() if s is not None]
+    light = fv.Uberlight(cookie=np.ones((4, 4, 3), np.float32), noiseamp=0.5, shearx=0.1)
+    evaluate(light, [[0.0, 0.0, 1.0]], precision="fp24", full=True)
+    kernels.append(evaluate_kernel(light, "fp24", full=True))
+    call = re.compile(r"ShaderOps____init____locals__(add|sub|mul)__\d+\(")
+    checked = 0
+    for k in kernels:
+        line = ""
+        for text in compiled_source(k).splitlines():
+            m = re.match(r"\s*// (.*?)\s+<L \d+>", text)
+            if m:
+                line = m.group(1)
+                continue
+            if text.startswith("static") or "adj_" in text:
+                continue  # a definition, or the (unused) adjoint code
+            for op in call.findall(text):
+                checked += 1
+                assert f"{op}_(" in line, (op, line)
+    assert checked > 50

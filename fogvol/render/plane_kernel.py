@@ -44,7 +44,7 @@ def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, 
 def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions):
     light = light_function(F)
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
-    mul, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
+    mul_, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
     sc = scattering_functions(F, hg)
     distance_and_cos, in_scatter = sc.distance_and_cos, sc.in_scatter
     full = F.full
@@ -111,7 +111,7 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             else:
                 # the depth test compares the sample itself with the depth buffer: settle the
                 # estimate's rounding against the actual sample depths
-                k_hi = wp.clamp(int(wp.floor(mul(s_surf - fr.start, inv) - j)), -1, k_ras)
+                k_hi = wp.clamp(int(wp.floor((s_surf - fr.start) * inv - j)), -1, k_ras)
                 if k_hi + 1 <= k_ras:
                     if plane_sample(bounds, k_hi + 1, j) < s_surf:
                         k_hi = k_hi + 1
@@ -170,21 +170,21 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         # a spacing). Found here: written in the loop, the compiler evaluates the exponential for
         # every fragment. A chunk finds only the end slabs it holds (chunk threads repeat their
         # set-up).
-        uniform = slab(fr.sigma_t, mul(fr.spacing, lr))
+        uniform = slab(fr.sigma_t, fr.spacing * lr)
         first = uniform
         last = uniform
         if wp.static(not equi):
             if c_hi == k_hi:
                 b_first = slab_start(bounds, k_hi, j)
                 if cut or b_first == 0.0:
-                    ds = mul(slab_start(bounds, k_hi + 1, j) - b_first, lr)
+                    ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
                     if cut:
-                        ds = mul(s_surf - b_first, lr)
+                        ds = (s_surf - b_first) * lr
                     first = slab(fr.sigma_t, ds)
             if c_lo == k_lo:
                 b_last = slab_start(bounds, k_lo, j)
                 if b_last == 0.0:
-                    ds = mul(slab_start(bounds, k_lo + 1, j) - b_last, lr)
+                    ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
                     last = slab(fr.sigma_t, ds)
         return uniform, first, last
 
@@ -204,10 +204,10 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             w = uniform[1]
             if wp.static(equi):
                 b0 = slab_start(bounds, k, j)
-                ds = mul(b_next - b0, lr)
+                ds = (b_next - b0) * lr
                 b_next = b0
                 if k == k_hi and cut:
-                    ds = mul(s_surf - b0, lr)
+                    ds = (s_surf - b0) * lr
                 Tw = slab(fr.sigma_t, ds)
                 T = Tw[0]
                 w = Tw[1]
@@ -225,7 +225,7 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
                 L = in_scatter(E, P, dir_u, fr, parallel)  # C + L w, fused (see precision.fma)
                 C = wp.vec3(fma(L[0], w, C[0]), fma(L[1], w, C[1]), fma(L[2], w, C[2]))
-        return C * wp.exp(mul(mul(-fr.sigma_t, lr), slab_start(bounds, c_lo, j)))
+        return C * wp.exp(-fr.sigma_t * lr * slab_start(bounds, c_lo, j))
 
     @wp.func(inline=True)
     def surface(fr: LightFrame, lp: LightParams, normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
@@ -237,18 +237,18 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         dist = wp.length(P)
         if parallel != 0:
             dist = wp.max(P[2], 0.0)
-        P = P + n * (mul(fr.footprint[0], dist) + fr.footprint[1])
+        P = P + n * (fr.footprint[0] * dist + fr.footprint[1])
         ndl = float(0.0)
         if parallel != 0:
             ndl = -dp3(n, fr.par_dir)
         else:
-            ndl = mul(-dp3(n, P), rsq(mx(dp3(P, P), fr.tiny)))
+            ndl = mul_(-dp3(n, P), rsq(mx(dp3(P, P), fr.tiny)))
         out = wp.vec3(0.0)
         if ndl > 0.0:
             E = light(P, lp)
             dc = distance_and_cos(P, dir_u, fr, parallel)
-            att = ex2(mul(mad(lr, s_surf, dc[0]), fr.att_log2))
-            k_d = mul(mul(ndl, att), 0.31830988618379067)
+            att = ex2(mul_(mad(lr, s_surf, dc[0]), fr.att_log2))
+            k_d = mul_(mul_(ndl, att), 0.31830988618379067)
             out = scl3(mul3(albedo[py, px], E), k_d)
         return ndl > 0.0, out
 

@@ -31,27 +31,27 @@ def scattering_functions(F: Features, hg: bool) -> SimpleNamespace:
 
 def _build(F: Features, hg: bool) -> SimpleNamespace:
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
-    mul, mad, rsq, ex2, mx, dp3, scl3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3
+    mul_, mad, rsq, ex2, mx, dp3, scl3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3
     tiny = LIMITS[F.precision]["tiny"]  # as the light function's: its r2 and rsq are shared
 
     @wp.func(inline=True)
     def distance_and_cos(P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
         # distance from the light along its ray, and cos of the scattering angle
         if parallel != 0:
-            return wp.vec2(mul(mx(P[2], 0.0), fr.par_len), -wp.dot(fr.par_dir, dir_u))
+            return wp.vec2(mul_(mx(P[2], 0.0), fr.par_len), -wp.dot(fr.par_dir, dir_u))
         r2 = mx(dp3(P, P), wp.static(tiny))
         rs = rsq(r2)
-        return wp.vec2(mul(r2, rs), mul(-dp3(P, dir_u), rs))
+        return wp.vec2(mul_(r2, rs), mul_(-dp3(P, dir_u), rs))
 
     @wp.func(inline=True)
     def in_scatter(E: wp.vec3, P: wp.vec3, dir_u: wp.vec3, fr: LightFrame, parallel: int):
         dc = distance_and_cos(P, dir_u, fr, parallel)
-        att = ex2(mul(dc[0], fr.att_log2))
+        att = ex2(mul_(dc[0], fr.att_log2))
         p = fr.iso
         if wp.static(hg):
             y = rsq(mad(dc[1], -fr.phase[2], fr.phase[1]))
-            p = mul(fr.phase[0], mul(y, mul(y, y)))
-        return scl3(E, mul(att, p))
+            p = mul_(fr.phase[0], mul_(y, mul_(y, y)))
+        return scl3(E, mul_(att, p))
 
     return SimpleNamespace(distance_and_cos=distance_and_cos, in_scatter=in_scatter)
 

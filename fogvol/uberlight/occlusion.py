@@ -24,7 +24,7 @@ def occlusion_functions(F: Features) -> SimpleNamespace:
 
 def _build(F: Features) -> SimpleNamespace:
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
-    add, sub, mul, mad, rcp = O.add, O.sub, O.mul, O.mad, O.rcp
+    add_, sub_, mul_, mad, rcp = O.add, O.sub, O.mul, O.mad, O.rcp
     mn, mx, cmp, lrp, frc = O.mn, O.mx, O.cmp, O.lrp, O.frc
     R = O.round
     S = shape_functions(F)
@@ -41,10 +41,10 @@ def _build(F: Features) -> SimpleNamespace:
         vv = v
         if face >= 0:
             rows = 6 * n
-            vv = mul(add(v, float(face)), lp.sm_six)
+            vv = mul_(add_(v, float(face)), lp.sm_six)
         j = wp.clamp(int(wp.floor(fclamp(vv, -1.0, 2.0) * float(rows))), 0, rows - 1)
         st = R(fetch(lp.shadow, j, i))
-        return cmp(sub(st, dref), 1.0, 0.0)
+        return cmp(sub_(st, dref), 1.0, 0.0)
 
     @wp.func(inline=True)
     def shadow_texel(lp: LightParams, face: int, i: int, j: int, dref: float):
@@ -53,7 +53,7 @@ def _build(F: Features) -> SimpleNamespace:
         row = wp.clamp(j, 0, n - 1)
         if face >= 0:
             row = row + face * n
-        return cmp(sub(fetch(lp.shadow, row, wp.clamp(i, 0, n - 1)), dref), 1.0, 0.0)
+        return cmp(sub_(fetch(lp.shadow, row, wp.clamp(i, 0, n - 1)), dref), 1.0, 0.0)
 
     @wp.func(inline=True)
     def shadow_pcf(lp: LightParams, face: int, X: float, Y: float, dref: float, omni: int, nearest: int):
@@ -78,30 +78,30 @@ def _build(F: Features) -> SimpleNamespace:
                 if face >= 0:
                     row = row + face * ((n + wp.static(F.bounds_block - 1)) >> shift)
                 b = unpack_bounds(fetch(lp.shadow_bounds, row, ix >> shift))
-                if sub(b[0], dref) >= 0.0:
+                if sub_(b[0], dref) >= 0.0:
                     return 1.0
-                if sub(b[1], dref) < 0.0:
+                if sub_(b[1], dref) < 0.0:
                     return 0.0
             if nearest != 0:
-                fx = cmp(sub(fx, 0.5), 1.0, 0.0)
-                fy = cmp(sub(fy, 0.5), 1.0, 0.0)
+                fx = cmp(sub_(fx, 0.5), 1.0, 0.0)
+                fy = cmp(sub_(fy, 0.5), 1.0, 0.0)
             e00 = shadow_texel(lp, face, ix, iy, dref)
             e10 = shadow_texel(lp, face, ix + 1, iy, dref)
             e01 = shadow_texel(lp, face, ix, iy + 1, dref)
             e11 = shadow_texel(lp, face, ix + 1, iy + 1, dref)
             return lrp(fy, lrp(fx, e11, e01), lrp(fx, e10, e00))
-        u0 = mad(sub(X, fx), lp.sm_k[0], lp.sm_k[1])
-        v0 = mad(sub(Y, fy), lp.sm_k[0], lp.sm_k[1])
-        u1 = add(u0, lp.sm_k[0])
-        v1 = add(v0, lp.sm_k[0])
+        u0 = mad(sub_(X, fx), lp.sm_k[0], lp.sm_k[1])
+        v0 = mad(sub_(Y, fy), lp.sm_k[0], lp.sm_k[1])
+        u1 = add_(u0, lp.sm_k[0])
+        v1 = add_(v0, lp.sm_k[0])
         if omni != 0:  # keep the taps inside the cube face (the faces share one atlas)
             u0 = mn(mx(u0, lp.sm_k[1]), lp.sm_k[2])
             v0 = mn(mx(v0, lp.sm_k[1]), lp.sm_k[2])
             u1 = mn(mx(u1, lp.sm_k[1]), lp.sm_k[2])
             v1 = mn(mx(v1, lp.sm_k[1]), lp.sm_k[2])
         if nearest != 0:  # the nearest texel is the bilinear footprint with snapped weights
-            fx = cmp(sub(fx, 0.5), 1.0, 0.0)
-            fy = cmp(sub(fy, 0.5), 1.0, 0.0)
+            fx = cmp(sub_(fx, 0.5), 1.0, 0.0)
+            fy = cmp(sub_(fy, 0.5), 1.0, 0.0)
         l00 = shadow_tap(lp, face, u0, v0, dref)
         l10 = shadow_tap(lp, face, u1, v0, dref)
         l01 = shadow_tap(lp, face, u0, v1, dref)
@@ -122,8 +122,8 @@ def _build(F: Features) -> SimpleNamespace:
         ma = float(0.0)
         face = float(0.0)
         if wp.static(not F.cpu):
-            kx = mn(sub(ax, ay), sub(ax, az))  # >= 0: x is the major axis
-            kyz = sub(ay, az)  # >= 0: y rather than z
+            kx = mn(sub_(ax, ay), sub_(ax, az))  # >= 0: x is the major axis
+            kyz = sub_(ay, az)  # >= 0: y rather than z
             sc = cmp(kyz, P[0], cmp(P[2], P[0], -P[0]))
             tc = cmp(kyz, cmp(P[1], P[2], -P[2]), -P[1])
             ma = cmp(kyz, ay, az)
@@ -136,11 +136,11 @@ def _build(F: Features) -> SimpleNamespace:
             # on a CPU the same cmp conditions, min(ax - ay, ax - az) >= 0 for x and ay - az >= 0
             # for y, taken as branches: one case's selects instead of all three's (9% off
             # lantern_omni; a GPU's warps would diverge at the faces' edges)
-            if sub(ax, ay) >= 0.0 and sub(ax, az) >= 0.0:
+            if sub_(ax, ay) >= 0.0 and sub_(ax, az) >= 0.0:
                 sc = cmp(P[0], -P[2], P[2])
                 ma = ax
                 face = cmp(P[0], 0.0, 1.0)
-            elif sub(ay, az) >= 0.0:
+            elif sub_(ay, az) >= 0.0:
                 sc = P[0]
                 tc = cmp(P[1], P[2], -P[2])
                 ma = ay
@@ -150,8 +150,8 @@ def _build(F: Features) -> SimpleNamespace:
                 ma = az
                 face = cmp(P[2], 4.0, 5.0)
         ima = rcp(mx(ma, lp.tiny))
-        X = mad(mul(sc, ima), lp.sm_k[3], lp.sm_c)
-        Y = mad(mul(tc, ima), lp.sm_k[3], lp.sm_c)
+        X = mad(mul_(sc, ima), lp.sm_k[3], lp.sm_c)
+        Y = mad(mul_(tc, ima), lp.sm_k[3], lp.sm_c)
         return wp.vec3(X, Y, face)
 
     @wp.func(inline=True)
@@ -167,7 +167,7 @@ def _build(F: Features) -> SimpleNamespace:
             return wp.vec3(tx + lp.sm_par[0], ty + lp.sm_par[1], -1.0)
         if shader_divide != 0:
             w = rcp(mx(P[2], lp.tiny))
-            return wp.vec3(mul(tx, w), mul(ty, w), -1.0)
+            return wp.vec3(mul_(tx, w), mul_(ty, w), -1.0)
         iz = 1.0 / wp.max(P[2], 1.0e-30)
         return wp.vec3(tx * iz, ty * iz, -1.0)
 
@@ -196,19 +196,19 @@ def _build(F: Features) -> SimpleNamespace:
             pb2 = b.rot * wp.vec3(P[0], P[1], 0.0) + b.org
         z1 = pb1[2]
         z2 = pb2[2]
-        vx = sub(pb1[0], pb2[0])
-        vy = sub(pb1[1], pb2[1])
-        vz = sub(z1, z2)
-        vz = cmp(sub(wp.abs(vz), lp.tiny), vz, lp.tiny)
-        k = mul(z1, rcp(vz))
+        vx = sub_(pb1[0], pb2[0])
+        vy = sub_(pb1[1], pb2[1])
+        vz = sub_(z1, z2)
+        vz = cmp(sub_(wp.abs(vz), lp.tiny), vz, lp.tiny)
+        k = mul_(z1, rcp(vz))
         px = wp.abs(mad(-vx, k, pb1[0]))
         py = wp.abs(mad(-vy, k, pb1[1]))
         c = float(0.0)
         if rounded != 0:
             c = clip_rounded(px, py, b.inv_axes, b.expo, b.clip_k, lp.tiny, lp.eps)
         else:
-            c = sub(1.0, keep_square(px, py, b.sq))
-        return cmp(mul(z1, z2), 1.0, c)
+            c = sub_(1.0, keep_square(px, py, b.sq))
+        return cmp(mul_(z1, z2), 1.0, c)
 
 
     return SimpleNamespace(shadow_lookup=shadow_lookup, shadow_nearest_lookup=shadow_nearest_lookup,

@@ -31,7 +31,10 @@ def light_function(F: Features):
 
 def _build(F: Features):
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
-    sub, mul, mad, rcp, rsq, pw = O.sub, O.mul, O.mad, O.rcp, O.rsq, O.pow
+    # The rounded add, sub and mul end in "_": Warp resolves the operators + - * to any function
+    # of the enclosing scope named add, sub or mul, which would round fp32 interpolator and
+    # frame-buffer arithmetic to the shader's precision.
+    sub_, mul_, mad, rcp, rsq, pw = O.sub, O.mul, O.mad, O.rcp, O.rsq, O.pow
     ex2, lg2, mx, sat, dp3 = O.ex2, O.lg2, O.mx, O.sat, O.dp3
     R, r3, mul3, scl3, lrp3 = O.round, O.r3, O.mul3, O.scl3, O.lrp3
     S = shape_functions(F)
@@ -62,7 +65,7 @@ def _build(F: Features):
         d = P[2]
         if wp.static(full or F.omni):
             if omni != 0:
-                d = mul(r2, rsq(r2))
+                d = mul_(r2, rsq(r2))
         xn = mad(d, lp.win[0], lp.win[1])
         xf = mad(d, lp.win[2], lp.win[3])
         tn = float(1.0)
@@ -91,7 +94,7 @@ def _build(F: Features):
             for bi in range(lp.nblockers):
                 if unocc != 0.0:
                     b = lp.blockers[bi]
-                    unocc = mul(unocc, blocker_factor(b, P, lp, parallel, b.rounded))
+                    unocc = mul_(unocc, blocker_factor(b, P, lp, parallel, b.rounded))
         else:
             if wp.static(F.shadow == "bilinear"):
                 unocc = shadow_lookup(lp, P, d, omni, parallel, 0)
@@ -103,7 +106,7 @@ def _build(F: Features):
                     shape = int(wp.static(blk_rounded))
                     if wp.static(blk_rounded < 0):
                         shape = b.rounded
-                    unocc = mul(unocc, blocker_factor(b, P, lp, parallel, shape))
+                    unocc = mul_(unocc, blocker_factor(b, P, lp, parallel, shape))
         return unocc
 
     @wp.func(inline=True)
@@ -122,8 +125,8 @@ def _build(F: Features):
                 qx = mad(P[0], iz, -lp.shear[0])
                 qy = mad(P[1], iz, -lp.shear[1])
             else:
-                qx = mul(P[0], iz)
-                qy = mul(P[1], iz)
+                qx = mul_(P[0], iz)
+                qy = mul_(P[1], iz)
         x = wp.abs(qx)
         y = wp.abs(qy)
         keep = float(0.0)
@@ -131,12 +134,12 @@ def _build(F: Features):
             keep_r = float(0.0)
             keep_s = float(0.0)
             if lp.rounded != 0:
-                keep_r = sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.clip_k, lp.tiny, lp.eps))
+                keep_r = sub_(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.clip_k, lp.tiny, lp.eps))
             else:
                 keep_s = keep_square(x, y, lp.sq)
             keep = wp.where(lp.rounded != 0, keep_r, keep_s)
         elif wp.static(F.rounded):
-            keep = sub(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.clip_k, lp.tiny, lp.eps))
+            keep = sub_(1.0, clip_rounded(x, y, lp.inv_axes, lp.expo, lp.clip_k, lp.tiny, lp.eps))
         else:
             keep = keep_square(x, y, lp.sq)
         return keep
@@ -147,25 +150,25 @@ def _build(F: Features):
         rr = r2
         if wp.static(full or F.parallel):
             if parallel != 0:
-                rr = mul(z, z)
+                rr = mul_(z, z)
         power = int(wp.static(F.falloff_power))
         if wp.static(full):
             power = lp.fall_power
         f = float(0.0)
         if power > 0 and rr >= lp.fall_pow[0]:
-            q = mul(lp.fall_pow[0], rcp(rr))
+            q = mul_(lp.fall_pow[0], rcp(rr))
             f = q
             if power == 1:
-                f = mul(lp.fall_pow[1], rsq(rr))
+                f = mul_(lp.fall_pow[1], rsq(rr))
             elif power == 3:
-                f = mul(q, mul(lp.fall_pow[1], rsq(rr)))
+                f = mul_(q, mul_(lp.fall_pow[1], rsq(rr)))
             elif power == 4:
-                f = mul(q, q)
+                f = mul_(q, q)
         else:
             l = lg2(rr)
             # the listing computes both branches and selects (cmp); evaluating only the selected
             # one gives the same value
-            if sub(l, lp.fall_split) >= 0.0:
+            if sub_(l, lp.fall_split) >= 0.0:
                 f = ex2(mad(l, lp.fall_far[0], lp.fall_far[1]))
             else:
                 f = ex2(mad(ex2(mad(l, lp.fall_near[0], lp.fall_near[1])), lp.fall_near[2], lp.fall_near[3]))
@@ -174,20 +177,20 @@ def _build(F: Features):
     @wp.func(inline=True)
     def slide(P: wp.vec3, lp: LightParams, parallel: int):
         # 6. the cookie's colour: a projective texture (coordinates from the interpolators)
-        cs = mul(P[0], lp.cookie_scale[0])
-        ct = mul(P[1], lp.cookie_scale[1])
+        cs = P[0] * lp.cookie_scale[0]
+        ct = P[1] * lp.cookie_scale[1]
         if parallel == 0:
             izt = 1.0 / wp.max(P[2], 1.0e-30)
-            cs = mul(cs, izt)
-            ct = mul(ct, izt)
-        return r3(sample_bilinear(lp.cookie, 0.5 + cs + lp.cookie_offset[0], sub(0.5, ct) + lp.cookie_offset[1],
+            cs = cs * izt
+            ct = ct * izt
+        return r3(sample_bilinear(lp.cookie, 0.5 + cs + lp.cookie_offset[0], 0.5 - ct + lp.cookie_offset[1],
                                   lp.cookie_wrap))
 
     @wp.func(inline=True)
     def noise(P: wp.vec3, lp: LightParams):
         # 7. the noise factor, projected along the light's axis (z zeroed)
-        nu = mul(P[0], lp.noise_scale) + lp.noise_offset[0]
-        nv = mul(P[1], lp.noise_scale) + lp.noise_offset[1]
+        nu = P[0] * lp.noise_scale + lp.noise_offset[0]
+        nv = P[1] * lp.noise_scale + lp.noise_offset[1]
         nval = R(sample_bilinear(lp.noise, nu, nv, 2))
         nf = smooth(sat(mad(nval, lp.noise_mad[0], lp.noise_mad[1])))
         if wp.static(full):
@@ -212,20 +215,20 @@ def _build(F: Features):
                 return wp.vec3(0.0)
         if wp.static(full or not F.omni):
             if spot != 0:
-                atten = mul(atten, cross_section(P, z, lp, parallel))
+                atten = mul_(atten, cross_section(P, z, lp, parallel))
                 if atten == 0.0:
                     return wp.vec3(0.0)
         if wp.static(full or F.falloff):
-            atten = mul(atten, distance_falloff(r2, z, lp, parallel))
+            atten = mul_(atten, distance_falloff(r2, z, lp, parallel))
         if wp.static(full or F.beam):
             if spot != 0 and parallel == 0:  # 3. beam distribution
-                atten = mul(atten, pw(mul(z, rsq(r2)), lp.beam))
+                atten = mul_(atten, pw(mul_(z, rsq(r2)), lp.beam))
         lcol = lp.color
         if wp.static(full or F.cookie):
             if spot != 0:
                 lcol = mul3(lcol, slide(P, lp, parallel))
         if wp.static(full or F.noise):
-            atten = mul(atten, noise(P, lp))
+            atten = mul_(atten, noise(P, lp))
         if wp.static(F.occlusion):
             lcol = lrp3(unocc, lcol, lp.shadowcolor)
         # 9. intensity (folded into the colours on the host) x attenuation

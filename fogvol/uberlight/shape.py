@@ -21,20 +21,20 @@ def shape_functions(F: Features) -> SimpleNamespace:
 
 def _build(precision: str, rounding: str, hardware_fp32: bool) -> SimpleNamespace:
     O = shader_ops(precision, rounding, hardware_fp32)
-    add, sub, mul, mad, rcp, pw = O.add, O.sub, O.mul, O.mad, O.rcp, O.pow
+    add_, sub_, mul_, mad, rcp, pw = O.add, O.sub, O.mul, O.mad, O.rcp, O.pow
     mn, mx, sat = O.mn, O.mx, O.sat
 
     @wp.func(inline=True)
     def smooth(t: float):
         # t in [0, 1] already saturated: t^2 (3 - 2t)
-        return mul(mul(t, t), mad(t, -2.0, 3.0))
+        return mul_(mul_(t, t), mad(t, -2.0, 3.0))
 
     @wp.func(inline=True)
     def clip_rounded(x: float, y: float, inv_axes: wp.vec4, expo: wp.vec2, k: wp.vec2, tiny: float, eps: float):
-        ui = mul(x, inv_axes[0])
-        vi = mul(y, inv_axes[1])
-        uo = mul(x, inv_axes[2])
-        vo = mul(y, inv_axes[3])
+        ui = mul_(x, inv_axes[0])
+        vi = mul_(y, inv_axes[1])
+        uo = mul_(x, inv_axes[2])
+        vo = mul_(y, inv_axes[3])
         mi = mx(mx(ui, vi), tiny)
         mo = mx(mx(uo, vo), tiny)
         # max(u, v) <= rho <= 2^(1/n) max(u, v): clearly inside the inner shape (clip exactly 0) or
@@ -44,19 +44,19 @@ def _build(precision: str, rounding: str, hardware_fp32: bool) -> SimpleNamespac
             return 0.0
         if mo * k[1] > 1.0:
             return 1.0
-        wi = mul(mn(ui, vi), rcp(mi))
-        wo = mul(mn(uo, vo), rcp(mo))
-        rho_i = mul(mi, pw(add(pw(wi, expo[0]), 1.0), expo[1]))
-        rho_o = mul(mo, pw(add(pw(wo, expo[0]), 1.0), expo[1]))
-        num = mul(rho_o, sub(rho_i, 1.0))
-        den = mx(sub(rho_i, rho_o), eps)
-        return smooth(sat(mul(num, rcp(den))))
+        wi = mul_(mn(ui, vi), rcp(mi))
+        wo = mul_(mn(uo, vo), rcp(mo))
+        rho_i = mul_(mi, pw(add_(pw(wi, expo[0]), 1.0), expo[1]))
+        rho_o = mul_(mo, pw(add_(pw(wo, expo[0]), 1.0), expo[1]))
+        num = mul_(rho_o, sub_(rho_i, 1.0))
+        den = mx(sub_(rho_i, rho_o), eps)
+        return smooth(sat(mul_(num, rcp(den))))
 
     @wp.func(inline=True)
     def keep_square(x: float, y: float, sq: wp.vec4):
         # 1 - clip of the square case: (1 - smoothstep(a, A, x)) (1 - smoothstep(b, B, y))
         sx = smooth(sat(mad(x, sq[0], sq[1])))
         sy = smooth(sat(mad(y, sq[2], sq[3])))
-        return mul(sub(1.0, sx), sub(1.0, sy))
+        return mul_(sub_(1.0, sx), sub_(1.0, sy))
 
     return SimpleNamespace(smooth=smooth, clip_rounded=clip_rounded, keep_square=keep_square)
