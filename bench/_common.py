@@ -36,3 +36,22 @@ def table(rows, headers):
     for r in rows:
         out.append("  ".join(str(c).ljust(w) for c, w in zip(r, widths)))
     return "\n".join(out)
+
+
+class Table:
+    """A table printed as it is measured: a title and the header first, then each row as it comes
+    (a run cut short keeps what it printed). Columns widen for a longer cell."""
+
+    def __init__(self, headers, title: str | None = None, widths=None):
+        self.headers = list(headers)
+        self.widths = list(widths) if widths else [max(len(str(h)), 8) for h in self.headers]
+        self.rows = []
+        if title:
+            print(title, flush=True)
+        print("  ".join(str(h).ljust(w) for h, w in zip(self.headers, self.widths)), flush=True)
+        print("  ".join("-" * w for w in self.widths), flush=True)
+
+    def row(self, *cells):
+        cells = [str(c) for c in cells]
+        self.rows.append(cells)
+        print("  ".join(c.ljust(w) for c, w in zip(cells, self.widths)), flush=True)

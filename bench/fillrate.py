@@ -16,11 +16,11 @@ import os
 
 import numpy as np
 
-from _common import ROOT, median_time, table
+from _common import ROOT, Table, median_time
 
 import fogvol as fv
 from fogvol.cost.model import scene_cost
-from fogvol.render import Renderer
+from fogvol import Renderer
 
 
 def sweep_scene(size: float, features: bool, resolution) -> fv.Scene:
@@ -51,6 +51,9 @@ def main():
     else:
         planes, resolutions, sizes = [32, 128, 256], [(320, 180), (640, 360), (1280, 720)], [0.15, 0.45]
     rows = []
+    out_t = Table(["res", "light", "features", "planes", "shaded", "device ms", "Mfrag/s", "R3x0 cyc", "R300 ms",
+                   "R300 fps"], title=f"device {args.device}; measured fp32 frame on the device vs the cost model's "
+                                      f"R300 prediction (fp24 listing)")
     for res in resolutions:
         for size in sizes:
             for feat in (False, True):
@@ -66,6 +69,10 @@ def main():
                                      planes=n, shaded=shaded, seconds=t, frag_per_s=shaded / t,
                                      r3x0_cycles=lc.counts["r3x0_cycles"], ps20_fits=lc.counts["fits_ps20"],
                                      r300_ms=fc.seconds * 1e3, r300_fps=1.0 / fc.seconds if fc.seconds else 0.0))
+                    r = rows[-1]
+                    out_t.row(r["resolution"], r["light"], r["features"], r["planes"], r["shaded"],
+                              f"{r['seconds'] * 1e3:.1f}", f"{r['frag_per_s'] / 1e6:.1f}", r["r3x0_cycles"],
+                              f"{r['r300_ms']:.2f}", f"{r['r300_fps']:.0f}")
                 R.close()
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "fillrate.csv")
@@ -73,12 +80,6 @@ def main():
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    print(f"device {args.device}; measured fp32 frame on the device vs the cost model's R300 prediction (fp24 listing)")
-    print(table([[r["resolution"], r["light"], r["features"], r["planes"], r["shaded"], f"{r['seconds'] * 1e3:.1f}",
-                  f"{r['frag_per_s'] / 1e6:.1f}", r["r3x0_cycles"], f"{r['r300_ms']:.2f}", f"{r['r300_fps']:.0f}"]
-                 for r in rows],
-                ["res", "light", "features", "planes", "shaded", "device ms", "Mfrag/s", "R3x0 cyc", "R300 ms",
-                 "R300 fps"]))
     try:
         import matplotlib
 

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from _common import scene_path, table
+from _common import Table, scene_path
 
 from fogvol.io import read_exr
 from fogvol.reference import relative_rmse
@@ -91,7 +91,10 @@ def main():
     work = args.out or tempfile.mkdtemp(prefix="fogvol-multigpu-")
     tmp = tempfile.mkdtemp(prefix="fogvol-warm-")
     n_gpu = gpu_count()
-    rows, single = [], None
+    single = None
+    tab = Table(["cluster", "workers", "frames", "seconds", "frames/s", "frames checked"],
+                title=f"sun_sweep {w}x{h}, {args.planes} planes, frames written as EXR; {n_gpu} GPU(s) on this host",
+                widths=[15, 7, 6, 7, 8, 24])
     counts = [c for c in (1, 2, 4, 8) if c <= n_gpu]
     for n in counts:
         out = os.path.join(work, f"gpu{n}", "shaft_####.exr")
@@ -105,8 +108,7 @@ def main():
             same = all(np.array_equal(frame_pixels(frame_path(out, f)), frame_pixels(frame_path(single, f)))
                        for f in frames)
             check = "identical" if same else "DIFFERENT"
-        rows.append([f"{n} GPU", nw, len(res), f"{dt:.1f}", f"{len(res) / dt:.2f}", check])
-        print(rows[-1], flush=True)
+        tab.row(f"{n} GPU", nw, len(res), f"{dt:.1f}", f"{len(res) / dt:.2f}", check)
     cpu_frames = frames[: args.cpu_frames] if args.cpu_frames else frames
     out = os.path.join(work, "cpu", "shaft_####.exr")
     os.makedirs(os.path.dirname(out), exist_ok=True)
@@ -118,9 +120,7 @@ def main():
         check = f"max rmse vs GPU {err:.1e}"
     else:
         check = "no GPU to compare with"
-    rows.append([f"{args.cpu_workers} CPU workers", nw, len(res), f"{dt:.1f}", f"{len(res) / dt:.2f}", check])
-    print(f"\nsun_sweep {w}x{h}, {args.planes} planes, frames written as EXR; {n_gpu} GPU(s) on this host")
-    print(table(rows, ["cluster", "workers", "frames", "seconds", "frames/s", "frames checked"]))
+    tab.row(f"{args.cpu_workers} CPU workers", nw, len(res), f"{dt:.1f}", f"{len(res) / dt:.2f}", check)
     if not args.out:
         shutil.rmtree(work, ignore_errors=True)
     shutil.rmtree(tmp, ignore_errors=True)

@@ -37,7 +37,7 @@ import time
 
 import numpy as np
 
-from _common import ROOT, SCENES, scene_path, table
+from _common import ROOT, SCENES, Table, scene_path
 
 import warp as wp
 
@@ -45,7 +45,7 @@ import fogvol as fv
 from fogvol.cost.asm import ALU_SLOTS
 from fogvol.cost.listings import compose
 from fogvol.reference import relative_rmse
-from fogvol.render import Renderer
+from fogvol import Renderer, RenderOptions
 from fogvol.uberlight import features_of
 
 FLOPS_PER_LANE = {"mad": 2, "lrp": 3, "pow": 3}
@@ -157,16 +157,17 @@ NUMPY_PAIRS = 3  # numpy frames, each followed by static frames of fogvol's (see
 def run_numpy(sc, R, planes):
     import numpy_planes as NP
     from fogvol.shadow import build_shadow_map
-    from fogvol.uberlight import _cookie_texture
+    from fogvol.uberlight import cookie_texture
 
-    depth, normal, albedo = (a.numpy() for a in R.primary())
+    gbuffer = R.primary()
+    depth, normal, albedo = (a.numpy() for a in gbuffer)
     lights = []
-    for light in sc.lights:
-        fp, ps = R.planes_for(light, wp.array(depth, device=R.device), planes, sc.render.placement)
+    for light, placed in zip(sc.lights, R.place(gbuffer[0], planes=planes)):
+        fp, ps = placed.footprint, placed.planes
         if ps is None:
             continue
         sm = build_shadow_map(light, R.mesh, R.device, keep_host=True) if (R.has_mesh and light.shadow.enabled) else None
-        cookie = _cookie_texture(light) if light.cookie is not None else None
+        cookie = cookie_texture(light) if light.cookie is not None else None
         lights.append((light, fp, ps, sm, cookie))
     t = time.perf_counter()
     fog, surf = NP.render_numpy(sc, depth, normal, albedo, lights)
@@ -192,18 +193,18 @@ COVERAGE_WIDTHS = (("10%", 0.23), ("100%", 0.95))
 
 
 def coverage_case(device, threads, res=(640, 360), planes=128, plane_chunks=None, widths=COVERAGE_WIDTHS,
-                  graphs=None):
+                  graphs=None, options=None):
     """The plain spot at two sizes: its footprint ~10% and ~100% of the screen. A light's cost is
     the frame with it minus the frame without it (same meshes: primary rays are not the light's).
     ``plane_chunks=1`` keeps one thread per pixel on a GPU (for comparison); ``widths``: (label,
-    spot width) pairs; ``graphs=False``: repeated frames submit their launches one by one."""
+    spot width) pairs; ``graphs=False``: repeated frames submit their launches one by one;
+    ``options``: the RenderOptions the others are applied to."""
+    base = options or RenderOptions()
     reps = 20 if wp.get_device(device).is_cuda else 3
 
     def renderer(width, chunks=None):
-        R = Renderer(coverage_scene(res, width), device=device, threads=threads, plane_chunks=chunks)
-        if graphs is not None:
-            R.graphs = graphs
-        return R
+        return Renderer(coverage_scene(res, width), device=device, threads=threads,
+                        options=base.replace(plane_chunks=chunks, graphs=graphs))
 
     empty = renderer(None)
     t_empty = time_frames(empty, reps, planes=planes)[0]
@@ -237,17 +238,18 @@ def sweep_light_cost(device, res=(640, 360)):
         wp.launch(nothing, dim=buf.shape, inputs=[buf], device=device)
         empty.append(sum(t.elapsed for t in wp.timing_end()))
     print(f"an almost empty kernel over {res[0]}x{res[1]} threads: {statistics.median(empty) * 1e3:.1f} us (CUDA events)")
-    rows, out = [], []
+    out = []
+    tab = Table(["chunks", "planes", "width", "used", "fragments", "kernel us", "Gfrag/s"])
 
     def point(chunks, planes, width):
-        R = Renderer(coverage_scene(res, width), device=device, plane_chunks=chunks)
+        R = Renderer(coverage_scene(res, width), device=device, options=RenderOptions(plane_chunks=chunks))
         r = R.render(planes=planes, to_host=False)
         frags = r.fragments_shaded  # read before the next frames overwrite the GPU's kept buffers
         used = chunks_used(R)
         ms = light_kernel_ms(R, planes, repeats=9)
         R.close()
-        rows.append(["auto" if chunks is None else chunks, planes, width, used, frags, f"{ms * 1e3:.1f}",
-                     f"{frags / ms / 1e6:.1f}"])
+        tab.row("auto" if chunks is None else chunks, planes, width, used, frags, f"{ms * 1e3:.1f}",
+                f"{frags / ms / 1e6:.1f}")
         out.append(dict(chunks=chunks, planes=planes, width=width, used_chunks=used, fragments=frags, kernel_ms=ms))
         return frags, ms
 
@@ -255,17 +257,15 @@ def sweep_light_cost(device, res=(640, 360)):
         for planes in (16, 128):
             f, t = np.array([point(chunks, planes, width) for width in (0.12, 0.23, 0.45, 0.7, 0.95)], float).T
             b, a = np.polyfit(f, t, 1)
-            rows.append(["fit", planes, "", "", "", f"{a * 1e3:.1f} fixed", f"{1 / b / 1e6:.1f}" if b > 0 else "-"])
+            tab.row("fit", planes, "", "", "", f"{a * 1e3:.1f} fixed", f"{1 / b / 1e6:.1f}" if b > 0 else "-")
     for chunks in (2, 4, 8, 16, 32):  # the ~10% light with its planes split in as many chunks
         point(chunks, 128, 0.23)
-    print(table(rows, ["chunks", "planes", "width", "used", "fragments", "kernel us", "Gfrag/s"]))
     return dict(empty_kernel_ms=statistics.median(empty), points=out)
 
 
 def chunks_used(R) -> int:
-    """The most threads a pixel's planes went to in R's last frame (its first light's; a tree's
-    setup tuple has kept the chunks at index 7 through every commit these benchmarks compare)."""
-    return next(s for s in R._setup_cache.values() if s is not None)[7]
+    """The most threads a pixel's planes went to in R's last frame (its first light's)."""
+    return next(s for s in R.light_setups() if s is not None).n_chunks
 
 
 def light_kernel_ms(R, planes, repeats=5):
@@ -273,15 +273,15 @@ def light_kernel_ms(R, planes, repeats=5):
     device's share of the light's cost, apart from the host's launch overhead. (Its launches
     are submitted one by one for this: the events time launches, not a captured graph's kernels.)"""
     times = []
-    graphs = getattr(R, "graphs", False)
-    R.graphs = False
+    one_by_one = Renderer(R.scene, device=R.device, options=R.options.replace(graphs=False))
     try:
+        one_by_one.render(planes=planes, to_host=False)
         for _ in range(repeats):
             wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
-            R.render(planes=planes, to_host=False)
+            one_by_one.render(planes=planes, to_host=False)
             times.append(sum(t.elapsed for t in wp.timing_end() if "shade_light" in t.name))
     finally:
-        R.graphs = graphs
+        one_by_one.close()
     return statistics.median(times)
 
 
@@ -292,7 +292,7 @@ import sys, json, numpy as np
 sys.path.insert(0, {os.path.join(ROOT, 'bench')!r})
 import warp as wp, fogvol as fv
 from perf import scene_at
-from fogvol.render import Renderer
+from fogvol import Renderer
 sc = scene_at({name!r}, (1920, 1080))
 R = Renderer(sc, device={device!r})
 dev = wp.get_device({device!r})
@@ -353,7 +353,7 @@ def gpu_checks(dev_name):
     a = Renderer(sc, device="cpu").render(planes=128).fog
     R = Renderer(sc, device=dev_name)
     worst = max(relative_rmse(R.render(planes=128).fog, a) for _ in range(5))
-    chunks = next(s for s in R._setup_cache.values() if s is not None)[7]
+    chunks = chunks_used(R)
     out[f"coverage 10% light, {chunks} chunks, fog gpu vs cpu rmse (worst of 5 frames)"] = worst
     return out
 
@@ -394,10 +394,16 @@ def main():
                 json.dump(sweeps, fh, indent=2)
         return
     sizes = [((640, 360), 128)] if args.quick else [((1920, 1080), 256), ((640, 360), 128)]
-    rows, results = [], []
+    results = []
     for dev_name in devices:
         device = wp.get_device(dev_name)
         rate, dev_label = fp32_rate(device)
+        tab = Table(["scene", "res", "planes", "prec", "ms", "static ms", "Mfrag/s", "vs numpy", "numpy rmse",
+                     "bound ms", "/bound", "readback"],
+                    title=f"{dev_label}: median frame ms (layers left on the device; shadow maps rendered every "
+                          f"frame, and reused for a static light), Mfrag/s, speed-up over numpy, image difference, "
+                          f"arithmetic bound ms and how far above it, host readback ms",
+                    widths=[12, 9, 6, 4, 8, 9, 8, 8, 10, 8, 7, 8])
         for name in scenes:
             for res, planes in sizes:
                 sc = scene_at(name, res)
@@ -442,20 +448,12 @@ def main():
                         rec["vs_numpy"] = statistics.median(ratios)
                         rec["vs_numpy_pairs"] = ratios
                     results.append(rec)
-                    rows.append([name, rec["resolution"], planes, precision, f"{rec['ms']:.2f}", f"{t_static * 1e3:.2f}",
-                                 f"{rec['mfrag_per_s']:.1f}",
-                                 f"{rec['vs_numpy']:.1f}x" if "vs_numpy" in rec else "-",
-                                 f"{rec['numpy_rmse']:.1e}" if "numpy_rmse" in rec else "-",
-                                 f"{rec['bound_ms']:.3f}", f"{rec['vs_bound']:.1f}x", f"{rec['readback_ms']:.1f}"])
-                    print("  " + " ".join(map(str, rows[-1])), flush=True)  # (a run cut short keeps its rows)
+                    tab.row(name, rec["resolution"], planes, precision, f"{rec['ms']:.2f}", f"{t_static * 1e3:.2f}",
+                            f"{rec['mfrag_per_s']:.1f}", f"{rec['vs_numpy']:.1f}x" if "vs_numpy" in rec else "-",
+                            f"{rec['numpy_rmse']:.1e}" if "numpy_rmse" in rec else "-",
+                            f"{rec['bound_ms']:.3f}", f"{rec['vs_bound']:.1f}x", f"{rec['readback_ms']:.1f}")
                 R.close()
                 R_static.close()
-        print(f"\n{dev_label}: median frame ms (layers left on the device; shadow maps rendered every frame, and "
-              f"reused for a static light), Mfrag/s, speed-up over numpy, image difference, arithmetic bound ms and "
-              f"how far above it, host readback ms")
-        print(table(rows, ["scene", "res", "planes", "prec", "ms", "static ms", "Mfrag/s", "vs numpy", "numpy rmse",
-                           "bound ms", "/bound", "readback"]))
-        rows = []
         extra = {}
         if device.is_cpu:
             sc = scene_at("stage_spot", (640, 360))

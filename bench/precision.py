@@ -12,10 +12,10 @@ import argparse
 
 import numpy as np
 
-from _common import SCENES, median_time, scene_path, table
+from _common import SCENES, Table, median_time, scene_path
 
 import fogvol as fv
-from fogvol.render import Renderer
+from fogvol import Renderer
 from fogvol.scene import resolution
 
 
@@ -28,7 +28,9 @@ def main():
     args = ap.parse_args()
     res = (160, 90) if args.quick else resolution("--resolution", args.resolution)
     repeats = 1 if args.quick else 3
-    rows = []
+    out_t = Table(["scene", "precision", "max diff", "rms diff", "non-finite", "fp32 ms", "this ms"],
+                  title=f"{res[0]}x{res[1]}, {args.planes} planes, device {args.device}; differences relative to "
+                        f"the fp32 image", widths=[12, 13, 9, 9, 10, 7, 7])
     for name in SCENES:
         sc = fv.load_scene(scene_path(name))
         sc = sc.replace(camera=sc.camera.replace(resolution=res))
@@ -42,13 +44,11 @@ def main():
         for prec, mode in (("fp24", "nearest"), ("fp24", "truncate"), ("fp16", "nearest")):
             img = out[(prec, mode)].beauty.astype(np.float64)
             d = img - ref
-            rows.append([name, f"{prec}/{mode}", f"{np.abs(d).max() / ref.max():.2e}",
-                         f"{np.sqrt(np.mean(d ** 2)) / np.sqrt(np.mean(ref ** 2)):.2e}",
-                         int(np.count_nonzero(~np.isfinite(img))),
-                         f"{out[('t', 'fp32', 'nearest')] * 1e3:.0f}", f"{out[('t', prec, mode)] * 1e3:.0f}"])
+            out_t.row(name, f"{prec}/{mode}", f"{np.abs(d).max() / ref.max():.2e}",
+                      f"{np.sqrt(np.mean(d ** 2)) / np.sqrt(np.mean(ref ** 2)):.2e}",
+                      int(np.count_nonzero(~np.isfinite(img))),
+                      f"{out[('t', 'fp32', 'nearest')] * 1e3:.0f}", f"{out[('t', prec, mode)] * 1e3:.0f}")
         R.close()
-    print(f"{res[0]}x{res[1]}, {args.planes} planes, device {args.device}; differences relative to the fp32 image")
-    print(table(rows, ["scene", "precision", "max diff", "rms diff", "non-finite", "fp32 ms", "this ms"]))
 
 
 if __name__ == "__main__":

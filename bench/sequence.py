@@ -14,7 +14,7 @@ import os
 import tempfile
 import time
 
-from _common import scene_path, table
+from _common import Table, scene_path
 
 from fogvol.sequence import FrameOptions, render_sequence
 
@@ -40,7 +40,9 @@ def main():
 
     with tempfile.TemporaryDirectory() as tmp:
         render_sequence(path, frames[:2], os.path.join(tmp, "warm_####.exr"), opts, workers=1, progress=False)
-        rows, fps = [], {}
+        fps = {}
+        out = Table(["workers", "frames", "seconds", "frames/s", "vs 1 worker"],
+                    title=f"sun_sweep, {args.frames} frames at {w}x{h}, {args.planes} planes, device {args.device}")
         for n in sorted({1, 2, os.cpu_count() or 1}):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=40)
@@ -54,9 +56,7 @@ def main():
             client.close()
             cluster.close()
             fps[n] = len(res) / dt
-            rows.append([n, len(res), f"{dt:.2f}", f"{fps[n]:.2f}", f"{fps[n] / fps[1]:.2f}x"])
-    print(f"sun_sweep, {args.frames} frames at {w}x{h}, {args.planes} planes, device {args.device}")
-    print(table(rows, ["workers", "frames", "seconds", "frames/s", "vs 1 worker"]))
+            out.row(n, len(res), f"{dt:.2f}", f"{fps[n]:.2f}", f"{fps[n] / fps[1]:.2f}x")
 
 
 if __name__ == "__main__":

@@ -12,10 +12,10 @@ import argparse
 
 import numpy as np
 
-from _common import SCENES, median_time, scene_path, table
+from _common import SCENES, Table, median_time, scene_path
 
 import fogvol as fv
-from fogvol.render import Renderer
+from fogvol import Renderer
 
 
 def plain_scene() -> fv.Scene:
@@ -42,7 +42,9 @@ def main():
     if not args.quick:
         scenes += [(n, fv.load_scene(scene_path(n))) for n in SCENES]
     repeats = 3 if args.quick else 5
-    rows = []
+    out = Table(["scene", "precision", "specialized", "full", "full/spec", "max diff", "specialized features"],
+                title=f"{args.planes} planes, 640x360, device {args.device}: median ms over {repeats} frames",
+                widths=[12, 9, 11, 8, 9, 8, 30])
     for name, sc in scenes:
         R = Renderer(sc, device=args.device)
         for precision in ("fp32", "fp24"):
@@ -52,12 +54,10 @@ def main():
                                                                             full=full)), repeats)
                 res[("t", full)] = t
             diff = float(np.abs(res[True].beauty - res[False].beauty).max() / max(res[False].beauty.max(), 1e-30))
-            rows.append([name, precision, f"{res[('t', False)] * 1e3:.1f}", f"{res[('t', True)] * 1e3:.1f}",
-                         f"{res[('t', True)] / res[('t', False)]:.2f}x", f"{diff:.1e}",
-                         " / ".join(l.features for l in res[False].lights)])
+            out.row(name, precision, f"{res[('t', False)] * 1e3:.1f}", f"{res[('t', True)] * 1e3:.1f}",
+                    f"{res[('t', True)] / res[('t', False)]:.2f}x", f"{diff:.1e}",
+                    " / ".join(l.features for l in res[False].lights))
         R.close()
-    print(f"{args.planes} planes, 640x360, device {args.device}: median ms over {repeats} frames")
-    print(table(rows, ["scene", "precision", "specialized", "full", "full/spec", "max diff", "specialized features"]))
 
 
 if __name__ == "__main__":

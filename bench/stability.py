@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from _common import table
+from _common import Table
 
 from fogvol.stability import cases, run_case
 
@@ -21,16 +21,15 @@ def main():
     ap.add_argument("--quick", action="store_true", help="no reference comparison")
     ap.add_argument("--device", default="cpu")
     args = ap.parse_args()
-    rows, bad = [], 0
+    bad = 0
+    out = Table(["case", "max value", "NaN/Inf", "vs reference", "fp24 vs fp32", "fp16 vs fp32"],
+                widths=[58, 10, 7, 12, 12, 12])
     for case in cases():
         r = run_case(case, args.device, reference=not args.quick)
         bad += r.non_finite
-        rows.append([r.name, f"{r.max_value:.3e}", r.non_finite,
-                     "-" if r.error_vs_reference is None else f"{r.error_vs_reference:.2e}",
-                     f"{r.fp24_vs_fp32:.2e}", f"{r.fp16_vs_fp32:.2e}"])
-        print(" | ".join(str(c) for c in rows[-1]), flush=True)
-    print()
-    print(table(rows, ["case", "max value", "NaN/Inf", "vs reference", "fp24 vs fp32", "fp16 vs fp32"]))
+        out.row(r.name, f"{r.max_value:.3e}", r.non_finite,
+                "-" if r.error_vs_reference is None else f"{r.error_vs_reference:.2e}",
+                f"{r.fp24_vs_fp32:.2e}", f"{r.fp16_vs_fp32:.2e}")
     if bad:
         print(f"FAIL: {bad} non-finite pixels")
         sys.exit(1)

@@ -187,8 +187,11 @@ def cmd_cost(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="fogvol", description="Light shafts in participating media "
                                 "(Dobashi sampling planes, Überlight, simulated fp24).")
+    p.add_argument("--version", action="version", version=f"fogvol {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("render", help="render a scene to EXR")

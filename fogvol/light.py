@@ -1,6 +1,6 @@
 """The Überlight's controls as plain data (no kernels here).
 
-Names and defaults follow the classic shader (DESIGN.md §1). Validation rejects what has no sensible
+Names and defaults follow the classic shader (docs/model.md has the table). Validation rejects what has no sensible
 meaning (NaN, negative widths, ...); values that the classic formulas mishandle but that have a
 sensible limit (maxintensity = intensity with falloff, roundness 0, equal smoothstep edges, zero
 falloffdist) are accepted and given that limit by the shading code.
@@ -76,7 +76,7 @@ class Blocker:
 
 @dataclass
 class Uberlight:
-    """Barzel's cinematographic light with Gritz's controls (DESIGN.md §1)."""
+    """Barzel's cinematographic light with Gritz's controls (docs/model.md)."""
 
     type: str = "spot"
     intensity: float = 1.0

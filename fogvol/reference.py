@@ -1,7 +1,7 @@
 """Independent float64 reference: the light model and the single-scattering integral, in numpy.
 
 Nothing here calls the Warp kernels. The light model is transcribed from the classic formulas
-(DESIGN.md §1) and evaluated in float64, with the limits fogvol documents where they break
+(docs/model.md) and evaluated in float64, with the limits fogvol documents where they break
 (see fogvol.uberlight); ray casting (primary rays and the shadow map) is a brute-force
 Möller-Trumbore over the triangles, culled by each triangle's projected bounding rectangle.
 

@@ -62,7 +62,7 @@ def cases() -> list:
         out.append(Case(f"optical thickness per plane {tau:g}", base_scene(medium=Medium(sigma_t=st, albedo=0.9),
                                                                            camera=inside)))
     out.append(Case("sigma_t exactly 0", base_scene(medium=Medium(sigma_s=0.0, sigma_a=0.0))))
-    # the traps of DESIGN.md section 1
+    # the traps of the classic formulas (docs/model.md, "Stable forms")
     for r in (0.0, 1e-7, 1e-5, 1.0, 2.0, 5.0):
         out.append(Case(f"roundness {r:g}", base_scene(light=Uberlight(**{**L, "roundness": r}))))
     out.append(Case("equal smoothstep edges", base_scene(light=Uberlight(**{**L, "cuton": 2.0, "nearedge": 0.0,

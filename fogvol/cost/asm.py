@@ -1,7 +1,7 @@
 """A ps_2_0 assembler front end: text -> instructions, with errors that name the line.
 
 Supported: the ``ps_2_0`` header, ``dcl``/``dcl_2d``/``dcl_cube`` declarations, ``def`` constants,
-the arithmetic and texture instructions of DESIGN.md §4, destination write masks, ``_sat`` (and
+the arithmetic and texture instructions of docs/cost_model.md, destination write masks, ``_sat`` (and
 ``_pp``, accepted and ignored), source negation and swizzles. Comments start with ``;`` or ``//``.
 Registers: r0-r11 temporaries, t0-t7 texture coordinates, v0-v1 colours, c0-c31 constants,
 s0-s15 samplers, oC0-oC3 and oDepth outputs.
@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-# ps_2_0 instruction slots (DESIGN.md §4)
+# ps_2_0 instruction slots (docs/cost_model.md)
 ALU_SLOTS = {
     "abs": 1, "add": 1, "cmp": 1, "dp3": 1, "dp4": 1, "exp": 1, "frc": 1, "log": 1, "mad": 1, "max": 1,
     "min": 1, "mov": 1, "mul": 1, "rcp": 1, "rsq": 1, "sub": 1,

@@ -1,6 +1,6 @@
 """What a listing costs: ps_2_0 slot counts and limits, and R3x0 cycles from a pairing list scheduler.
 
-ps_2_0 (DESIGN.md §4): 64 arithmetic and 32 texture instruction slots, 12 temporaries, 32 constants,
+ps_2_0 (docs/cost_model.md): 64 arithmetic and 32 texture instruction slots, 12 temporaries, 32 constants,
 8 texture coordinates, 16 samplers, 4 levels of texture dependency. Source swizzles other than the
 identity, the three rotations and the replicates are not ps_2_0 (they are ps_2_x's arbitrary
 swizzle), so each such operand is counted as the ``mov`` a ps_2_0 compiler has to insert.

@@ -97,7 +97,7 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
 
     @wp.func(inline=True)
     def plane_range(bounds: wp.array(dtype=float), fr: LightFrame, j: float, s0: float, s1: float, s_surf: float,
-                    inv: float):
+                    cut: bool, inv: float):
         # (k_lo, k_ras, k_hi): the planes rasterized at this pixel, inside [s0, s1], and of them
         # those in front of the surface (k_lo to k_hi), which are shaded
         nk = fr.count
@@ -105,7 +105,7 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         k_lo = wp.max(span[0], 0)
         k_ras = wp.min(span[1], nk - 1)
         k_hi = k_ras
-        if s_surf < s1:
+        if cut:
             if wp.static(equi):
                 k_hi = lower_bound(bounds, j, s_surf, nk) - 1
             else:
@@ -126,16 +126,16 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
     @wp.func(inline=True)
     def count_fragments(fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                         counts: wp.array2d(dtype=int), slot: int, nk: int, px: int, py: int, k_lo: int, k_ras: int,
-                        k_hi: int):
-        # The layers take atomic adds: one thread per pixel writes each, so the sum is the plain
-        # add's, but a GPU does not wait for the pixel's old value (a reduction, not a load). On a
-        # CPU Warp's atomic add is the plain read-modify-write.
-        if k_ras >= k_lo:
+                        k_hi: int, owner: bool):
+        # The layers take atomic adds: one thread per pixel (the owner) writes each, so the sum is
+        # the plain add's, but a GPU does not wait for the pixel's old value (a reduction, not a
+        # load). On a CPU Warp's atomic add is the plain read-modify-write.
+        if k_ras >= k_lo and owner:
             wp.atomic_add(fill, py, px, float(k_ras - k_lo + 1))
             if wp.static(stats):
                 wp.atomic_add(counts, slot, k_lo, 1)
                 wp.atomic_add(counts, slot, k_ras + 1, -1)
-        if k_hi >= k_lo:
+        if k_hi >= k_lo and owner:
             wp.atomic_add(shaded, py, px, float(k_hi - k_lo + 1))
             if wp.static(stats):
                 wp.atomic_add(counts, slot, nk + 1 + k_lo, 1)
@@ -169,10 +169,14 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         # the surface, and the eye may clip the start of plane 0's (no other: its start is >= half
         # a spacing). Found here: written in the loop, the compiler evaluates the exponential for
         # every fragment. A chunk finds only the end slabs it holds (chunk threads repeat their
-        # set-up).
-        uniform = slab(fr.sigma_t, fr.spacing * lr)
-        first = uniform
-        last = uniform
+        # set-up). As floats: a vector assigned in a branch costs the GPU's compiler registers.
+        Tw = slab(fr.sigma_t, fr.spacing * lr)
+        T_u = Tw[0]
+        w_u = Tw[1]
+        T_first = T_u
+        w_first = w_u
+        T_last = T_u
+        w_last = w_u
         if wp.static(not equi):
             if c_hi == k_hi:
                 b_first = slab_start(bounds, k_hi, j)
@@ -180,18 +184,22 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                     ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
                     if cut:
                         ds = (s_surf - b_first) * lr
-                    first = slab(fr.sigma_t, ds)
+                    Tw = slab(fr.sigma_t, ds)
+                    T_first = Tw[0]
+                    w_first = Tw[1]
             if c_lo == k_lo:
                 b_last = slab_start(bounds, k_lo, j)
                 if b_last == 0.0:
                     ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
-                    last = slab(fr.sigma_t, ds)
-        return uniform, first, last
+                    Tw = slab(fr.sigma_t, ds)
+                    T_last = Tw[0]
+                    w_last = Tw[1]
+        return T_u, w_u, T_first, w_first, T_last, w_last
 
     @wp.func(inline=True)
     def march(bounds: wp.array(dtype=float), fr: LightFrame, lp: LightParams, dl: wp.vec3, dir_u: wp.vec3, lr: float,
-              j: float, s_surf: float, cut: bool, k_lo: int, k_hi: int, c_lo: int, c_hi: int, uniform: wp.vec2,
-              first: wp.vec2, last: wp.vec2, parallel: int):
+              j: float, s_surf: float, cut: bool, k_lo: int, k_hi: int, c_lo: int, c_hi: int, T_u: float,
+              w_u: float, T_first: float, w_first: float, T_last: float, w_last: float, parallel: int):
         # planes c_hi down to c_lo composited back to front, then carried to the eye through the
         # slabs in front of them (closed form in a homogeneous medium: chunks are independent)
         C = wp.vec3(0.0)
@@ -200,8 +208,8 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             b_next = slab_start(bounds, c_hi + 1, j)
         for kk in range(c_hi - c_lo + 1):
             k = c_hi - kk
-            T = uniform[0]
-            w = uniform[1]
+            T = T_u
+            w = w_u
             if wp.static(equi):
                 b0 = slab_start(bounds, k, j)
                 ds = (b_next - b0) * lr
@@ -213,11 +221,11 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                 w = Tw[1]
             else:
                 if k == k_hi:
-                    T = first[0]
-                    w = first[1]
+                    T = T_first
+                    w = w_first
                 elif k == k_lo:
-                    T = last[0]
-                    w = last[1]
+                    T = T_last
+                    w = w_last
             s = plane_sample(bounds, k, j)
             P = fr.origin + s * dl
             E = light(P, lp)
@@ -229,9 +237,11 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
 
     @wp.func(inline=True)
     def surface(fr: LightFrame, lp: LightParams, normal: wp.array2d(dtype=wp.vec3), albedo: wp.array2d(dtype=wp.vec3),
-                px: int, py: int, dl: wp.vec3, dir_u: wp.vec3, lr: float, s_surf: float, parallel: int):
+                surf: wp.array2d(dtype=wp.vec3), px: int, py: int, dl: wp.vec3, dir_u: wp.vec3, lr: float,
+                s_surf: float, parallel: int):
         # the diffuse surface at the depth buffer's depth, lit by the light and seen through the
-        # fog; its point is offset along the normal by the shadow map's texel footprint
+        # fog, added to the surface layer; its point is offset along the normal by the shadow
+        # map's texel footprint
         P = fr.origin + s_surf * dl
         n = fr.to_light * normal[py, px]
         dist = wp.length(P)
@@ -243,14 +253,12 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             ndl = -dp3(n, fr.par_dir)
         else:
             ndl = mul_(-dp3(n, P), rsq(mx(dp3(P, P), fr.tiny)))
-        out = wp.vec3(0.0)
         if ndl > 0.0:
             E = light(P, lp)
             dc = distance_and_cos(P, dir_u, fr, parallel)
             att = ex2(mul_(mad(lr, s_surf, dc[0]), fr.att_log2))
             k_d = mul_(mul_(ndl, att), 0.31830988618379067)
-            out = scl3(mul3(albedo[py, px], E), k_d)
-        return ndl > 0.0, out
+            wp.atomic_add(surf, py, px, scl3(mul3(albedo[py, px], E), k_d))
 
     @wp.kernel(enable_backward=False, module="unique", cuda_max_registers=options.cuda_max_registers,
                module_options={"fuse_fp": F.precision == "fp32"})
@@ -289,10 +297,9 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         inv = float(0.0)
         if wp.static(not equi):
             inv = fr.inv_spacing
-        k_lo, k_ras, k_hi = plane_range(bounds, fr, j, s0, s1, s_surf, inv)
-        if owner:
-            count_fragments(fill, shaded, counts, slot, fr.count, px, py, k_lo, k_ras, k_hi)
         cut = s_surf < s1
+        k_lo, k_ras, k_hi = plane_range(bounds, fr, j, s0, s1, s_surf, cut, inv)
+        count_fragments(fill, shaded, counts, slot, fr.count, px, py, k_lo, k_ras, k_hi, owner)
         if wp.static(full or F.omni):
             k_lo, k_hi, cut = within_reach(bounds, fr, dl, j, inv, k_lo, k_hi, cut)
         # this thread's planes: all of them, or one chunk of them
@@ -303,9 +310,10 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             if not owner:
                 c_hi = wp.min(c_lo + e[3] - 1, k_hi)
         if c_hi >= c_lo:
-            uniform, first, last = end_slabs(bounds, fr, j, lr, s_surf, cut, k_lo, k_hi, c_lo, c_hi)
-            C = march(bounds, fr, lp, dl, dir_u, lr, j, s_surf, cut, k_lo, k_hi, c_lo, c_hi, uniform, first, last,
-                      parallel)
+            T_u, w_u, T_first, w_first, T_last, w_last = end_slabs(bounds, fr, j, lr, s_surf, cut, k_lo, k_hi, c_lo,
+                                                                   c_hi)
+            C = march(bounds, fr, lp, dl, dir_u, lr, j, s_surf, cut, k_lo, k_hi, c_lo, c_hi, T_u, w_u, T_first,
+                      w_first, T_last, w_last, parallel)
             if wp.static(chunked):
                 partial[c, ty_, tx_] = C
             else:
@@ -314,8 +322,6 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             partial[c, ty_, tx_] = wp.vec3(0.0)
 
         if s_surf < view.far and s_surf >= s0 and s_surf <= s1 and owner:
-            lit, L = surface(fr, lp, normal, albedo, px, py, dl, dir_u, lr, s_surf, parallel)
-            if lit:
-                wp.atomic_add(surf, py, px, L)
+            surface(fr, lp, normal, albedo, surf, px, py, dl, dir_u, lr, s_surf, parallel)
 
     return shade_light

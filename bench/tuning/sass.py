@@ -1,7 +1,7 @@
 """The plane kernel's CUDA machine code, counted without a GPU: registers, spills and the
 instructions of the plane loop, for fp32 with the IEEE operations and with the hardware ones.
 
-    python bench/sass.py [--arch 90]
+    python bench/tuning/sass.py [--arch 90] [--json PATH]
 
 Builds each default scene's plane kernel (and the perf.py coverage spot's chunked one), has
 Warp's NVRTC write its PTX for sm_ARCH, and runs ptxas -v and nvdisasm on it. The two tools are
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import glob
+import json
 import os
 import re
 import shutil
@@ -27,22 +27,20 @@ import tempfile
 
 import warp as wp
 
-from _common import SCENES, table
-from perf import coverage_scene, scene_at
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/
+from _common import SCENES, Table  # noqa: E402
+from perf import coverage_scene, scene_at  # noqa: E402
 
-import fogvol.precision as FP
-from fogvol.render import Renderer, render_kernel
+from fogvol import Renderer, RenderOptions  # noqa: E402
 
 
 def tool(name: str) -> str | None:
-    found = shutil.which(name)
-    if found:
-        return found
+    """The pip-installed tool (nvidia-cuda-nvcc: as new as Warp's NVRTC), else one on PATH."""
     for root in site.getsitepackages() + [site.getusersitepackages()]:
         hits = glob.glob(os.path.join(root, "nvidia", "*", "bin", name))
         if hits:
             return hits[0]
-    return None
+    return shutil.which(name)
 
 
 def sass_of(kernel, arch: int, ptxas: str, nvdisasm: str):
@@ -78,23 +76,20 @@ def sass_of(kernel, arch: int, ptxas: str, nvdisasm: str):
                 calls=ops["CALL"])
 
 
-def kernels(hw: bool):
-    """(label, plane kernel) of every case, built with HARDWARE_FP32 = hw."""
-    FP.HARDWARE_FP32 = hw
+def kernels(hw: bool, bounds: tuple):
+    """(label, features, plane kernel) of every case: the kernel a GPU renderer builds for its light
+    (hardware_fp32 = hw), built here on the CPU."""
     cases = [(f"{n} fp32", scene_at(n, (160, 90)), None, "fp32") for n in SCENES]
     cases += [("coverage spot (chunked) fp32", coverage_scene((160, 90), 0.23), 4, "fp32")]
     if hw:  # fp24 rounds exact results whatever the setting
         cases += [(f"{n} fp24", scene_at(n, (160, 90)), None, "fp24") for n in SCENES]
     out = []
     for label, sc, chunks, precision in cases:
-        R = Renderer(sc, plane_chunks=chunks)
+        opt = RenderOptions(plane_chunks=chunks, hardware_fp32=hw, variant="gpu", footprint_bounds_gpu=bounds)
+        R = Renderer(sc, options=opt)
         R.render(planes=16, precision=precision, to_host=False)
-        setup = next(s for s in R._setup_cache.values() if s is not None)
-        fp, ps, F, n_chunks = setup[0], setup[1], setup[2], setup[7]
-        # the kernel a GPU renderer builds for the same light (this one was built for the CPU)
-        kernel = render_kernel(dataclasses.replace(F, cpu=False), hg=sc.medium.g != 0.0, stats=False,
-                               equi=ps.kind == "equiangular", chunked=n_chunks > 1)
-        out.append((label, F.describe(), kernel))
+        setup = next(s for s in R.light_setups() if s is not None)
+        out.append((label, setup.features.describe(), setup.kernel))
         R.close()
     return out
 
@@ -102,29 +97,32 @@ def kernels(hw: bool):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--arch", type=int, default=90, help="SM architecture (90: H100 / H200)")
+    ap.add_argument("--json", help="write the counts here")
+    ap.add_argument("--footprint-bounds", default=",".join(RenderOptions().footprint_bounds_gpu),
+                    help="light types whose filter reads the footprint bounds (RenderOptions.footprint_bounds_gpu)")
     args = ap.parse_args()
     ptxas, nvdisasm = tool("ptxas"), tool("nvdisasm")
     if ptxas is None or nvdisasm is None:
         sys.exit("bench/sass.py: needs ptxas and nvdisasm: pip install nvidia-cuda-nvcc nvidia-cuda-nvdisasm")
     res = {}
     for hw in (False, True):
-        for label, features, kernel in kernels(hw):
+        for label, features, kernel in kernels(hw, tuple(t for t in args.footprint_bounds.split(",") if t)):
             res[(label, hw)] = (features, sass_of(kernel, args.arch, ptxas, nvdisasm))
-    rows = []
+    tab = Table(["case", "features", "registers", "spills", "instrs", "loop instrs", "MUFU", "CALL", "hw / ieee"],
+                title=f"sm_{args.arch} plane kernels, IEEE fp32 ops / hardware fp32 ops (fp24: one build): "
+                      f"registers, spill bytes, instructions, plane-loop instructions, of them MUFU and CALL, and "
+                      f"the loop's ratio", widths=[28, 54, 9, 6, 11, 11, 7, 6, 9])
     for (label, hw), (features, s) in res.items():
         if not hw and label.endswith("fp32"):
             continue
         ieee = res.get((label, False), (None, None))[1]
-        rows.append([label, features, f"{ieee['registers']} / {s['registers']}" if ieee else s["registers"],
-                     f"{ieee['spill_bytes']} / {s['spill_bytes']}" if ieee else s["spill_bytes"],
-                     f"{ieee['total']} / {s['total']}" if ieee else s["total"],
-                     f"{ieee['loop']} / {s['loop']}" if ieee else s["loop"],
-                     f"{ieee['mufu']} / {s['mufu']}" if ieee else s["mufu"],
-                     f"{ieee['calls']} / {s['calls']}" if ieee else s["calls"],
-                     f"{s['loop'] / ieee['loop']:.2f}" if ieee else "-"])
-    print(f"sm_{args.arch} plane kernels, IEEE fp32 ops / hardware fp32 ops (fp24: one build): registers, spill "
-          f"bytes, instructions, plane-loop instructions, of them MUFU and CALL, and the loop's ratio")
-    print(table(rows, ["case", "features", "registers", "spills", "instrs", "loop instrs", "MUFU", "CALL", "hw / ieee"]))
+        pair = lambda k: f"{ieee[k]} / {s[k]}" if ieee else s[k]  # noqa: E731
+        tab.row(label, features, pair("registers"), pair("spill_bytes"), pair("total"), pair("loop"), pair("mufu"),
+                pair("calls"), f"{s['loop'] / ieee['loop']:.2f}" if ieee else "-")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump([dict(case=label, hardware_fp32=hw, features=f, **s) for (label, hw), (f, s) in res.items()], fh,
+                      indent=1)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
-"""A small light's cost on a GPU, for trees compared side by side (sh bench/gpu_all.sh ab TREE...):
+"""A small light's cost on a GPU, for trees compared side by side (sh bench/tuning/gpu_all.sh ab TREE...):
 perf.py's coverage case at 640x360/128 (the ~10% and ~100% plain spot: the frame with the light
 minus the frame without it, with repeated frames run as graphs and with their launches submitted
 one by one, and the GPU time of the light's kernel, CUDA events) and the ~10%
 light's kernel with forced chunk counts.
 
-    python bench/gpu_ab.py --label NAME [--device cuda:0] [--json PATH]
+    python bench/tuning/gpu_ab.py --label NAME [--device cuda:0] [--json PATH]
 
 The tree timed is the one this file lies in (bench/_common.py puts its root first on the path).
 """
@@ -13,13 +13,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 
 import warp as wp
 
-from _common import table
-from perf import chunks_used, coverage_case, coverage_scene, light_kernel_ms
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/
+from _common import Table  # noqa: E402
+from perf import chunks_used, coverage_case, coverage_scene, light_kernel_ms  # noqa: E402
 
-from fogvol.render import Renderer
+from fogvol import Renderer, RenderOptions  # noqa: E402
 
 CHUNKS = (None, 6, 9, 12, 16, 24)
 
@@ -36,7 +39,7 @@ def main():
     small1, full1 = (cov1[k][0] for k in ("10%", "100%"))
     forced = {}
     for chunks in CHUNKS:
-        R = Renderer(coverage_scene((640, 360), 0.23), device=args.device, plane_chunks=chunks)
+        R = Renderer(coverage_scene((640, 360), 0.23), device=args.device, options=RenderOptions(plane_chunks=chunks))
         R.render(planes=128, to_host=False)  # (and the warm-up)
         used = chunks_used(R)
         forced["auto" if chunks is None else str(chunks)] = (used, light_kernel_ms(R, 128, repeats=15) * 1e3)
@@ -45,8 +48,8 @@ def main():
            f"{small1 * 1e6:.1f} / {full1 * 1e6:.1f} ({small1 / full1:.0%})",
            f"{small[3] * 1e3:.1f} / {full[3] * 1e3:.1f} ({small[3] / max(full[3], 1e-12):.0%})"]
     row += [f"{us:.1f} ({used})" for used, us in forced.values()]
-    print(table([row], ["tree", "640x360 frame us 10%/100%", "frame, launches one by one", "kernel us 10%/100%"]
-                + [f"10% kernel, chunks {k}" for k in forced]), flush=True)
+    Table(["tree", "640x360 frame us 10%/100%", "frame, launches one by one", "kernel us 10%/100%"]
+          + [f"10% kernel, chunks {k}" for k in forced]).row(*row)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(device=wp.get_device(args.device).name, label=args.label,
