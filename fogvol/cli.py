@@ -102,11 +102,8 @@ def cmd_render(args) -> int:
         result = renderer.render(full=args.full_kernel)
     finally:
         renderer.close()
-    header = {"fogvol_scene": os.path.abspath(args.scene), "fogvol_planes": result.planes,
-              "fogvol_precision": result.precision}
-    io.write_exr(args.output, io.layers_of(result), header, half=args.half)
-    if args.preview:
-        io.write_png(args.preview, result.beauty, args.exposure)
+    result.save(args.output, preview=args.preview, exposure=args.exposure, half=args.half,
+                header={"fogvol_scene": os.path.abspath(args.scene)})
     w, h = scene.camera.resolution
     print(f"{args.scene}: {w}x{h}, {result.planes} planes, {result.precision}, "
           f"{result.fragments_shaded} fragments shaded, {result.seconds:.3f} s -> {args.output}")

@@ -4,7 +4,6 @@ transmittance to their front, so only the order of the additions differs."""
 
 import numpy as np
 import pytest
-import warp as wp
 
 import fogvol as fv
 from fogvol import Renderer, RenderOptions

@@ -109,6 +109,3 @@ def rect_extent(view: View, depth: wp.array2d(dtype=float), x0: int, y0: int, sl
     if iv[0] <= hi:
         wp.atomic_min(out, at + j, iv[0])
         wp.atomic_max(out, at + rows + j, hi)
-
-
-_RENDER_KERNELS: dict = {}

@@ -1,0 +1,39 @@
+"""The closed-form airlight of a point light in a homogeneous medium (Sun, Ramamoorthi,
+Narasimhan, Nayar 2005), an analytic check of the reference and the renderer."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
+
+
+def _F(A, v):
+    """F(A, v) = integral_0^v exp(-A tan xi) d xi (Sun et al.'s special function), by 96-point
+    Gauss-Legendre on [0, v] (smooth for v < pi/2; accurate to ~1e-12 here)."""
+    A = np.asarray(A, dtype=np.float64)[..., None]
+    v = np.asarray(v, dtype=np.float64)[..., None]
+    xi = 0.5 * v * (_GL_X + 1.0)
+    return 0.5 * v[..., 0] * np.sum(_GL_W * np.exp(-A * np.tan(xi)), axis=-1)
+
+
+def airlight(I0, sigma_s, sigma_t, D, gamma, x):
+    """Single-scattered radiance along a ray of length x from a point light of intensity I0
+    (irradiance I0 / d^2 at distance d) in a homogeneous medium with an isotropic phase function.
+
+    D: distance from the eye to the light; gamma: angle between the ray and the direction to the
+    light. With the substitution t - D cos(gamma) = D sin(gamma) tan(xi) the integral
+    sigma_s / (4 pi) * int_0^x I0 / d(t)^2 exp(-sigma_t (d(t) + t)) dt becomes
+    sigma_s I0 exp(-T cos g) / (2 pi D sin g) * [F(A, pi/4 + xi_x / 2) - F(A, g / 2)],
+    T = sigma_t D, A = T sin g, tan(xi_x) = (x - D cos g) / (D sin g) -- Sun et al.'s formula, with
+    their beta^2 split into scattering and extinction.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    g = np.asarray(gamma, dtype=np.float64)
+    T = sigma_t * D
+    sg, cg = np.sin(g), np.cos(g)
+    A = T * sg
+    xi = np.arctan((x - D * cg) / (D * sg))
+    return sigma_s * I0 * np.exp(-T * cg) / (2 * math.pi * D * sg) * (_F(A, math.pi / 4 + xi / 2) - _F(A, g / 2))
