@@ -68,8 +68,10 @@ def light_np(light, P, sm=None, cookie=None):
     length = np.sqrt(x * x + y * y + z * z)
     spot = light.type == "spot"
     d = z if spot else length
-    e0 = max(light.cuton - light.nearedge, 0.0)
-    atten = smoothstep(e0, max(light.cuton, e0), d) * (1 - smoothstep(light.cutoff, light.cutoff + light.faredge, d))
+    atten = smoothstep(light.cuton - light.nearedge, light.cuton, d) * (
+        1 - smoothstep(light.cutoff, light.cutoff + light.faredge, d))
+    if spot:
+        atten = np.where(z > 0, atten, 0.0)  # no light behind a spot
     if light.falloff:
         r = np.maximum(z, 0) if light.parallelrays else length
         fd = f32(light.falloffdist)

@@ -161,7 +161,9 @@ class Uberlight:
 
     @property
     def depth_range(self) -> tuple[float, float]:
-        """Depth interval (light z, or distance for omni) outside which the light is exactly zero."""
+        """Depth interval (light z, or distance for omni) outside which the light is exactly zero:
+        the light volume's. Its start is clamped at 0 (nothing shines behind a spot, and a
+        distance is not negative); the window's ramp itself starts at cuton - nearedge."""
         return max(self.cuton - self.nearedge, 0.0), self.cutoff + self.faredge
 
     @property

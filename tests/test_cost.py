@@ -199,6 +199,9 @@ VARIANTS = [
          blockers=[fv.Blocker(position=(0.1, 0, 2), aim=(0.1, 0.2, 3)),
                    fv.Blocker(position=(-0.2, 0.1, 3), aim=(-0.2, 0.1, 4), roundness=0.0)]),
     dict(parallelrays=True, falloff=1.0, blockers=[fv.Blocker(position=(0.0, 0.1, 2), aim=(0.0, 0.1, 3))]),
+    dict(nearedge=0.9),  # the near ramp starts below z = 0: cut behind the spot on its own
+    dict(parallelrays=True, nearedge=0.9, roundness=0.0),
+    dict(type="omni", nearedge=0.9),
 ]
 
 
@@ -219,7 +222,7 @@ def fragments(light, n, rng):
 def test_every_listing_parses_runs_and_agrees_with_the_warp_shader(kw, shadow):
     rng = np.random.default_rng(11)
     med = fv.Medium(sigma_s=0.1, sigma_a=0.02, g=0.4 if shadow else 0.0)
-    light = fv.Uberlight(width=0.6, height=0.5, cuton=0.5, nearedge=0.3, cutoff=9, faredge=2, **kw)
+    light = fv.Uberlight(**{**dict(width=0.6, height=0.5, cuton=0.5, nearedge=0.3, cutoff=9, faredge=2), **kw})
     sm = synthetic_shadow(light) if shadow else None
     for precision in ("fp32", "fp24"):
         F = features_of(light, precision, shadow=shadow)

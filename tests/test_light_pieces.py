@@ -39,6 +39,25 @@ def test_depth_window_near_edge():
           [smooth(0.5), 0.25**2 * 2.5, 1.0, 0.0])
 
 
+def test_near_ramp_wider_than_cuton_is_the_published_one():
+    """cuton 0.30, nearedge 0.44: smoothstep(-0.14, 0.30, d) for every d > 0, by hand (t = (d +
+    0.14) / 0.44), for a spot along its axis (and none at z <= 0) and for an omni light at that
+    distance (whose d = |P| is never negative). Clamping the ramp's start at 0 would rescale it:
+    at d = 0.05 it gives 0.074 where the published ramp gives 0.398."""
+    e0, e1 = 0.30 - 0.44, 0.30
+    want = [smooth((d - e0) / (e1 - e0)) for d in (0.02, 0.05, 0.1, 0.2, 0.29)]
+    assert abs(want[1] - 0.398362) < 1e-6 and abs(smooth(0.05 / 0.30) - want[1]) > 0.3
+    spot = fv.Uberlight(cuton=0.30, nearedge=0.44, **WIDE)
+    check(spot, [[0, 0, d] for d in (0.02, 0.05, 0.1, 0.2, 0.29)] + [[0, 0, 0.0], [0, 0, -0.05], [0.01, 0, -0.1]],
+          want + [0.0, 0.0, 0.0])
+    for kw in (dict(parallelrays=True), dict(roundness=0.0)):  # behind the light whatever the shape
+        check(spot.replace(**kw), [[0, 0, 0.05], [0, 0, -0.05]], [want[1], 0.0])
+    omni = fv.Uberlight(type="omni", cuton=0.30, nearedge=0.44)
+    check(omni, [[d, 0, 0] for d in (0.02, 0.05, 0.1)] + [[0, 0, -0.2], [0, -0.29, 0]],
+          want[:3] + [want[3], want[4]])
+    assert evaluate(spot, [[0, 0, 0.05]], full=True)[0, 0] == np.float32(evaluate(spot, [[0, 0, 0.05]])[0, 0])
+
+
 def test_depth_window_far_edge():
     L = fv.Uberlight(cuton=0.0, cutoff=10.0, faredge=2.0, **WIDE)
     check(L, [[0, 0, 11.0], [0, 0, 10.5], [0, 0, 12.5]], [0.5, 1 - smooth(0.25), 0.0])

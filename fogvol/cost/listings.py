@@ -161,6 +161,8 @@ def compose(F: Features, hg: bool = False) -> Listing:
         add("depth_omni")
     window = [ln.replace("{dsrc}", "{d}.x" if omni else "{P}.z") for ln in B["window"]]
     lines.extend(window)
+    if F.behind:
+        add("window_behind")
     if F.falloff:
         if parallel:
             add("falloff_zz")
@@ -346,7 +348,7 @@ def named_constants(name: str, light) -> dict:
     if name == "clip_superellipse_vectorized":
         return {0: (a, A, B, b), 1: (n, -1.0 / n, 0.0, 0.0)}
     if name == "spotlight_volume":
-        e0n, e1n = max(light.cuton - light.nearedge, 0.0), light.cuton
+        e0n, e1n = light.cuton - light.nearedge, light.cuton
         inv_n = 1.0 / (e1n - e0n)
         inv_f = 1.0 / light.faredge
         return {0: (inv_n, inv_f, 0.0, 0.0), 1: (-e0n * inv_n, -light.cutoff * inv_f, 0.0, 0.0),

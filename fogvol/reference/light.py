@@ -73,8 +73,8 @@ def light_f64(light: Uberlight, P: np.ndarray, tex: Textures | None = None) -> n
     length = np.sqrt(x * x + y * y + z * z)
     spot = light.type == "spot"
     d = z if spot else length
-    e0n = max(light.cuton - light.nearedge, 0.0)
-    atten = smoothstep(e0n, max(light.cuton, e0n), d) * (1.0 - smoothstep(light.cutoff, light.cutoff + light.faredge, d))
+    atten = smoothstep(light.cuton - light.nearedge, light.cuton, d) * (
+        1.0 - smoothstep(light.cutoff, light.cutoff + light.faredge, d))
     if spot:
         atten = np.where(z > 0, atten, 0.0)
     if light.falloff != 0:

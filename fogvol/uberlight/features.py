@@ -29,6 +29,7 @@ class Features:
     beam: bool = False
     cookie: bool = False
     noise: bool = False
+    behind: bool = False  # a spot whose near ramp starts below z = 0: z <= 0 is cut on its own
     shadow: str = "none"  # "none", "nearest", "bilinear"
     footprint_bounds: bool = False  # the fp32 filter reads ShadowMapData.bounds (RenderOptions)
     bounds_shift: int = 0  # log2 of the footprints per side of a block of those bounds
@@ -64,7 +65,7 @@ class Features:
         parts = ["omni" if self.omni else ("spot-parallel" if self.parallel else "spot")]
         if not self.omni:
             parts.append("rounded" if self.rounded else "square")
-        for name in ("shear", "falloff", "beam", "cookie", "noise"):
+        for name in ("shear", "falloff", "beam", "cookie", "noise", "behind"):
             if getattr(self, name):
                 parts.append(name)
         if self.shadow != "none":
@@ -96,7 +97,7 @@ def features_from_name(name: str) -> tuple[Features, bool]:
         raise ValueError(f"bad light type {kind!r}")
     kw["rounded"] = not kw["omni"] and "square" not in parts
     for p in parts:
-        if p in ("shear", "falloff", "beam", "cookie", "noise"):
+        if p in ("shear", "falloff", "beam", "cookie", "noise", "behind"):
             kw[p] = True
         elif p.startswith("shadow-"):
             kw["shadow"] = p[len("shadow-"):]
@@ -138,6 +139,7 @@ def features_of(light: Uberlight, precision: str = "fp32", rounding: str = "near
         beam=spot and not light.parallelrays and light.beamdistribution > 0.0,
         cookie=spot and light.cookie is not None,
         noise=light.noiseamp > 0.0,
+        behind=spot and light.cuton - light.nearedge < 0.0,
         shadow=filt,
         footprint_bounds=bounds,
         bounds_shift=options.bounds_shift(cpu) if bounds else 0,

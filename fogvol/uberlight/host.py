@@ -86,9 +86,10 @@ def light_constants(light: Uberlight, features: Features, shadow_map=None) -> Li
     lim = LIMITS[features.precision]
     big = lim["big"]
     spot = light.type == "spot"
-    e0n, e1n = light.depth_range[0], max(light.cuton, 0.0)
+    # the published ramp smoothstep(cuton - nearedge, cuton, d), whatever the sign of its start (a
+    # spot's z <= 0 is cut on its own: Features.behind)
     top = lim["max"]
-    win_n = _smooth_coeffs(e0n, max(e1n, e0n), big, top)
+    win_n = _smooth_coeffs(light.cuton - light.nearedge, light.cuton, big, top)
     win_f = _smooth_coeffs(light.cutoff, light.cutoff + light.faredge, big, top)
     inv_axes, sq, expo = _superellipse_constants(light.width, light.height, light.outer_width,
                                                  light.outer_height, light.roundness, big, top)

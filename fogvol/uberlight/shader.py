@@ -35,7 +35,7 @@ def _build(F: Features):
     # of the enclosing scope named add, sub or mul, which would round fp32 interpolator and
     # frame-buffer arithmetic to the shader's precision.
     sub_, mul_, mad, rcp, rsq, pw = O.sub, O.mul, O.mad, O.rcp, O.rsq, O.pow
-    ex2, lg2, mx, sat, dp3 = O.ex2, O.lg2, O.mx, O.sat, O.dp3
+    ex2, lg2, mx, sat, cmp, dp3 = O.ex2, O.lg2, O.mx, O.sat, O.cmp, O.dp3
     R, r3, mul3, scl3, lrp3 = O.round, O.r3, O.mul3, O.scl3, O.lrp3
     S = shape_functions(F)
     smooth, clip_rounded, keep_square = S.smooth, S.clip_rounded, S.keep_square
@@ -61,7 +61,8 @@ def _build(F: Features):
 
     @wp.func(inline=True)
     def depth_window(P: wp.vec3, r2: float, lp: LightParams, omni: int):
-        # 1. (d, window): d = P.z for a spot, |P| for an omni light; both smoothsteps at once
+        # 1. (d, window): d = P.z for a spot, |P| for an omni light; both smoothsteps at once, and
+        # for a spot whose near ramp starts below z = 0, no light at z <= 0 (ps_2_0's cmp)
         d = P[2]
         if wp.static(full or F.omni):
             if omni != 0:
@@ -81,7 +82,11 @@ def _build(F: Features):
         else:
             tn = smooth(sat(xn))
             tf = smooth(sat(xf))
-        return d, mad(-tn, tf, tn)
+        window = mad(-tn, tf, tn)
+        if wp.static(full or F.behind):
+            if omni == 0:
+                window = cmp(-P[2], 0.0, window)
+        return d, window
 
     @wp.func(inline=True)
     def unoccluded(P: wp.vec3, d: float, lp: LightParams, omni: int, parallel: int):
