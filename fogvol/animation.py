@@ -21,6 +21,15 @@ import numpy as np
 from .errors import FogvolError
 
 INTERPS = ("linear", "smooth", "hold")
+MAX_TIME = 1.0e9  # seconds: key times and the frame rate's reach
+MAX_FPS = 1.0e4
+MAX_FRAMES = 1_000_000  # frames of one sequence
+MAX_FRAME = 1_000_000_000  # frame numbers
+MAX_KEYS = 10_000
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 @dataclass
@@ -74,29 +83,34 @@ def parse_track(value, file, where) -> Track:
     if interp not in INTERPS:
         raise FogvolError("must be one of " + ", ".join(INTERPS), file=file, field=f"{where}.interp", value=interp)
     keys = value["keys"]
-    if not isinstance(keys, list) or not keys:
-        raise FogvolError("must be a list of [time, value] pairs", file=file, field=f"{where}.keys", value=keys)
+    if not isinstance(keys, list) or not keys or len(keys) > MAX_KEYS:
+        raise FogvolError(f"must be a list of 1 to {MAX_KEYS} [time, value] pairs", file=file, field=f"{where}.keys",
+                          value=keys)
     times, vals = [], []
     for i, kv in enumerate(keys):
         if not isinstance(kv, list) or len(kv) != 2:
             raise FogvolError("a key is [time, value]", file=file, field=f"{where}.keys[{i}]", value=kv)
         t, v = kv
-        if isinstance(t, bool) or not isinstance(t, (int, float)) or not np.isfinite(t):
-            raise FogvolError("key time must be a finite number", file=file, field=f"{where}.keys[{i}]", value=kv)
+        if not _is_number(t) or not abs(float(t)) <= MAX_TIME:  # (an int too large for a float: False)
+            raise FogvolError(f"key time must be a number of magnitude at most {MAX_TIME:g} s", file=file,
+                              field=f"{where}.keys[{i}]", value=kv)
         if times and t <= times[-1]:
             raise FogvolError("key times must increase", file=file, field=f"{where}.keys[{i}]", value=kv)
+        numbers = v if isinstance(v, list) else [v]
+        if not numbers or not all(_is_number(x) for x in numbers) or \
+                (isinstance(v, list) != isinstance(vals[0] if vals else v, list)) or \
+                (vals and isinstance(v, list) and len(v) != len(vals[0])):
+            raise FogvolError("key values must all be numbers, or all lists of numbers of the same length",
+                              file=file, field=f"{where}.keys[{i}]", value=kv)
         times.append(float(t))
         vals.append(v)
-    vector = isinstance(vals[0], list)
     try:
         arr = np.array(vals, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise FogvolError("key values must all be numbers, or all lists of the same length", file=file,
-                          field=f"{where}.keys", value=keys) from None
-    if (arr.ndim != (2 if vector else 1)) or not np.all(np.isfinite(arr)):
-        raise FogvolError("key values must all be finite numbers, or all lists of the same length", file=file,
-                          field=f"{where}.keys", value=keys)
-    return Track(np.array(times), arr, interp, vector)
+    except OverflowError:
+        arr = np.array([np.inf])
+    if not np.all(np.isfinite(arr)):
+        raise FogvolError("key values must be finite numbers", file=file, field=f"{where}.keys", value=keys)
+    return Track(np.array(times), arr, interp, isinstance(vals[0], list))
 
 
 def split_tracks(table: dict, file, where):
@@ -123,10 +137,20 @@ def parse_animation(table, file) -> Animation:
         if k not in ("fps", "frames"):
             raise FogvolError("unknown field", file=file, field=f"animation.{k}", value=table[k])
     fps = table.get("fps", 24.0)
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (fps > 0 and np.isfinite(fps)):
-        raise FogvolError("must be a positive number", file=file, field="animation.fps", value=fps)
+    if not _is_number(fps) or not 0 < float(fps) <= MAX_FPS:
+        raise FogvolError(f"must be a number in (0, {MAX_FPS:g}]", file=file, field="animation.fps", value=fps)
     frames = table.get("frames", [0, 0])
     if (not isinstance(frames, list) or len(frames) != 2 or not all(isinstance(f, int) and not isinstance(f, bool)
                                                                     for f in frames) or frames[1] < frames[0]):
         raise FogvolError("must be [first, last] frame numbers", file=file, field="animation.frames", value=frames)
+    check_frames(frames[0], frames[1], file, "animation.frames", frames)
     return Animation(fps=float(fps), first=frames[0], last=frames[1])
+
+
+def check_frames(first: int, last: int, file, field, value):
+    """Frame numbers within +-MAX_FRAME and at most MAX_FRAMES of them (before any list is made)."""
+    if abs(first) > MAX_FRAME or abs(last) > MAX_FRAME:
+        raise FogvolError(f"frame numbers must be within +-{MAX_FRAME}", file=file, field=field, value=value)
+    if last - first + 1 > MAX_FRAMES:
+        raise FogvolError(f"{last - first + 1} frames: at most {MAX_FRAMES} in one sequence", file=file, field=field,
+                          value=value)

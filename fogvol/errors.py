@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import math
+import reprlib
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 3, 60, 60, 40
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = 6
 
 
 class FogvolError(Exception):
@@ -44,8 +49,11 @@ def show(value) -> str:
         if math.isinf(value):
             return "inf" if value > 0 else "-inf"
         return repr(value)
-    if isinstance(value, str):
-        return repr(value)
-    text = repr(value)
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"<an integer of {int(value.bit_length() * 0.30103) + 1} digits>"
+    try:
+        text = _REPR.repr(value)  # bounded in depth and length: a deeply nested value prints short
+    except Exception:  # noqa: BLE001 (a value whose repr fails still gets a message)
+        text = f"<{type(value).__name__}>"
     text = " ".join(text.split())
     return text if len(text) <= 80 else text[:77] + "..."

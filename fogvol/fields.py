@@ -1,7 +1,10 @@
 """Checks for the scalar, vector and choice fields of scene objects.
 
 Every check returns the normalised value or raises :class:`FieldError` naming the field, so the
-dataclasses and the TOML loader share one definition of what is valid.
+dataclasses, the TOML loader, the command line and the Python API share one definition of what is
+valid. Every number is finite and bounded: a real field without a range of its own lies within
++-BIG, lengths within +-LENGTH, so that every quantity derived from them (products, squares,
+ratios, the fp32 shader's constants) stays finite.
 """
 
 from __future__ import annotations
@@ -13,14 +16,28 @@ import numpy as np
 
 from .errors import FieldError
 
+BIG = 1.0e9  # the largest magnitude of a real field that has no range of its own
+LENGTH = 1.0e7  # metres: positions, distances, depths (cutoff's default 1e6 included)
+COUNT = 1 << 31  # integers
+
+
+def _number(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
+        raise FieldError(name, value, "must be a number")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond any float
+        raise FieldError(name, value, f"must be a finite number of magnitude at most {BIG:g}") from None
+    if not math.isfinite(v):
+        raise FieldError(name, value, "must be finite")
+    return v
+
 
 def real(name: str, value, lo: float | None = None, hi: float | None = None, *,
          lo_open: bool = False, hi_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
-        raise FieldError(name, value, "must be a number")
-    v = float(value)
-    if not math.isfinite(v):
-        raise FieldError(name, value, "must be finite")
+    v = _number(name, value)
+    lo = -BIG if lo is None else lo
+    hi = BIG if hi is None else hi
     if lo is not None and (v < lo or (lo_open and v == lo)):
         raise FieldError(name, value, f"must be {'>' if lo_open else '>='} {lo:g}")
     if hi is not None and (v > hi or (hi_open and v == hi)):
@@ -35,6 +52,8 @@ def integer(name: str, value, lo: int | None = None, hi: int | None = None) -> i
         else:
             raise FieldError(name, value, "must be an integer")
     v = int(value)
+    lo = -COUNT if lo is None else lo
+    hi = COUNT if hi is None else hi
     if lo is not None and v < lo:
         raise FieldError(name, value, f"must be >= {lo}")
     if hi is not None and v > hi:
@@ -54,22 +73,27 @@ def choice(name: str, value, options) -> str:
     return value
 
 
-def vector(name: str, value, n: int, lo: float | None = None) -> tuple[float, ...]:
+def vector(name: str, value, n: int, lo: float | None = None, hi: float | None = None) -> tuple[float, ...]:
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if not isinstance(value, (list, tuple)) or len(value) != n:
         raise FieldError(name, value, f"must be a list of {n} numbers")
-    out = []
-    for i, c in enumerate(value):
-        out.append(real(f"{name}[{i}]", c, lo))
-    return tuple(out)
+    return tuple(real(f"{name}[{i}]", c, lo, hi) for i, c in enumerate(value))
 
 
-def color(name: str, value) -> tuple[float, float, float]:
+def point(name: str, value) -> tuple[float, float, float]:
+    """A position in metres (within +-LENGTH)."""
+    return vector(name, value, 3, -LENGTH, LENGTH)
+
+
+COLOR_MAX = 1.0e6
+
+
+def color(name: str, value, hi: float = COLOR_MAX) -> tuple[float, float, float]:
     if isinstance(value, (Real, np.floating)) and not isinstance(value, bool):
-        v = real(name, value, 0.0)
+        v = real(name, value, 0.0, hi)
         return (v, v, v)
-    return vector(name, value, 3, 0.0)
+    return vector(name, value, 3, 0.0, hi)
 
 
 def matrix4(name: str, value) -> np.ndarray:
@@ -78,7 +102,7 @@ def matrix4(name: str, value) -> np.ndarray:
         arr = arr.tolist()
     if not isinstance(arr, (list, tuple)) or len(arr) != 4:
         raise FieldError(name, value, "must be a 4x4 matrix (a list of 4 rows of 4 numbers)")
-    rows = [vector(f"{name}[{i}]", r, 4) for i, r in enumerate(arr)]
+    rows = [vector(f"{name}[{i}]", r, 4, -LENGTH, LENGTH) for i, r in enumerate(arr)]
     m = np.array(rows, dtype=np.float64)
     if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0]):
         raise FieldError(name, value, "last row must be [0, 0, 0, 1]")

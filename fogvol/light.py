@@ -15,8 +15,13 @@ import numpy as np
 
 from . import fields as F
 from .errors import FieldError
+from .images import MAX_TEXEL, MAX_TEXELS, load_cookie
 
 MAX_ROUNDNESS = 10.0  # n = 2/roundness >= 0.2; the star-shaped superellipses beyond are not useful
+MAX_EXTENT = 1.0e3  # a cross-section's half-extent at z = 1 (89.94 degrees off the axis)
+MIN_EXTENT = 1.0e-6  # an outer superellipse narrower than this has no light to speak of
+MAX_INTENSITY = 1.0e9
+MAX_SHADOW_RES = 4096  # an omni light's cube map: 6 x 4096^2 texels (400 MB with its bounds)
 
 
 @dataclass
@@ -31,8 +36,8 @@ class ShadowMap:
 
     def __post_init__(self):
         self.enabled = F.boolean("enabled", self.enabled)
-        self.resolution = F.integer("resolution", self.resolution, 8, 8192)
-        self.bias = F.real("bias", self.bias, 0.0)
+        self.resolution = F.integer("resolution", self.resolution, 8, MAX_SHADOW_RES)
+        self.bias = F.real("bias", self.bias, 0.0, F.LENGTH)
         self.slopebias = F.real("slopebias", self.slopebias, 0.0, 1000.0)
         self.filter = F.choice("filter", self.filter, ("nearest", "bilinear"))
 
@@ -40,19 +45,19 @@ class ShadowMap:
 def _check_superellipse(obj):
     """width, height, wedge, hedge and roundness of a light's cross-section or a blocker."""
     for name in ("width", "height", "wedge", "hedge"):
-        setattr(obj, name, F.real(name, getattr(obj, name), 0.0))
-    if obj.width + obj.wedge <= 0.0:
-        raise FieldError("width", obj.width, "width + wedge must be > 0")
-    if obj.height + obj.hedge <= 0.0:
-        raise FieldError("height", obj.height, "height + hedge must be > 0")
+        setattr(obj, name, F.real(name, getattr(obj, name), 0.0, MAX_EXTENT))
+    if obj.width + obj.wedge < MIN_EXTENT:
+        raise FieldError("width", obj.width, f"width + wedge must be >= {MIN_EXTENT:g}")
+    if obj.height + obj.hedge < MIN_EXTENT:
+        raise FieldError("height", obj.height, f"height + hedge must be >= {MIN_EXTENT:g}")
     obj.roundness = F.real("roundness", obj.roundness, 0.0, MAX_ROUNDNESS)
 
 
 def _frame(prefix: str, position, aim, up, matrix) -> np.ndarray:
     if matrix is not None:
         return F.rigid(f"{prefix}matrix", F.matrix4(f"{prefix}matrix", matrix))
-    return F.unit_frame(f"{prefix}aim", F.vector("position", position, 3), F.vector("aim", aim, 3),
-                        None if up is None else F.vector("up", up, 3))
+    return F.unit_frame(f"{prefix}aim", F.point("position", position), F.point("aim", aim),
+                        None if up is None else F.point("up", up))
 
 
 @dataclass
@@ -114,22 +119,22 @@ class Uberlight:
 
     def __post_init__(self):
         self.type = F.choice("type", self.type, ("spot", "omni"))
-        self.intensity = F.real("intensity", self.intensity, 0.0)
+        self.intensity = F.real("intensity", self.intensity, 0.0, MAX_INTENSITY)
         self.color = F.color("color", self.color)
-        self.cuton = F.real("cuton", self.cuton, 0.0)
-        self.cutoff = F.real("cutoff", self.cutoff, 0.0)
+        self.cuton = F.real("cuton", self.cuton, 0.0, F.LENGTH)
+        self.cutoff = F.real("cutoff", self.cutoff, 0.0, F.LENGTH)
         if self.cutoff < self.cuton:
             raise FieldError("cutoff", self.cutoff, f"must be >= cuton ({self.cuton:g})")
-        self.nearedge = F.real("nearedge", self.nearedge, 0.0)
-        self.faredge = F.real("faredge", self.faredge, 0.0)
+        self.nearedge = F.real("nearedge", self.nearedge, 0.0, F.LENGTH)
+        self.faredge = F.real("faredge", self.faredge, 0.0, F.LENGTH)
         self.falloff = F.real("falloff", self.falloff, 0.0, 16.0)
-        self.falloffdist = F.real("falloffdist", self.falloffdist, 0.0)
-        self.maxintensity = F.real("maxintensity", self.maxintensity, 0.0)
+        self.falloffdist = F.real("falloffdist", self.falloffdist, 0.0, 1.0e30)
+        self.maxintensity = F.real("maxintensity", self.maxintensity, 0.0, MAX_INTENSITY)
         self.parallelrays = F.boolean("parallelrays", self.parallelrays)
         if self.parallelrays and self.type != "spot":
             raise FieldError("parallelrays", True, "needs type = 'spot' (an omni light has no direction)")
-        self.shearx = F.real("shearx", self.shearx)
-        self.sheary = F.real("sheary", self.sheary)
+        self.shearx = F.real("shearx", self.shearx, -MAX_EXTENT, MAX_EXTENT)
+        self.sheary = F.real("sheary", self.sheary, -MAX_EXTENT, MAX_EXTENT)
         _check_superellipse(self)
         self.beamdistribution = F.real("beamdistribution", self.beamdistribution, 0.0, 1.0e4)
         self.shadowcolor = F.color("shadowcolor", self.shadowcolor)
@@ -138,11 +143,13 @@ class Uberlight:
             raise FieldError("cookie", self.cookie, "must be a file path or an (H, W, 3) array")
         if isinstance(self.cookie, np.ndarray):
             self.cookie = _cookie_array(self.cookie)
+        elif isinstance(self.cookie, str):
+            load_cookie(self.cookie)  # read (and checked) now, once per file version
         self.cookiewrap = F.choice("cookiewrap", self.cookiewrap, ("clamp", "wrap"))
-        self.cookieoffset = F.vector("cookieoffset", self.cookieoffset, 2)
-        self.noiseamp = F.real("noiseamp", self.noiseamp, 0.0)
-        self.noisefreq = F.real("noisefreq", self.noisefreq, 0.0, lo_open=True)
-        self.noiseoffset = F.vector("noiseoffset", self.noiseoffset, 3)
+        self.cookieoffset = F.vector("cookieoffset", self.cookieoffset, 2, -F.LENGTH, F.LENGTH)
+        self.noiseamp = F.real("noiseamp", self.noiseamp, 0.0, 1.0e3)
+        self.noisefreq = F.real("noisefreq", self.noisefreq, 0.0, 1.0e4, lo_open=True)
+        self.noiseoffset = F.point("noiseoffset", self.noiseoffset)
         if not isinstance(self.blockers, (list, tuple)) or not all(isinstance(b, Blocker) for b in self.blockers):
             raise FieldError("blockers", self.blockers, "must be a list of Blocker")
         self.blockers = list(self.blockers)
@@ -182,7 +189,9 @@ def _cookie_array(a: np.ndarray) -> np.ndarray:
         a = np.repeat(a[:, :, None], 3, axis=2)
     if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
         raise FieldError("cookie", a.shape, "array must be (H, W, 3)")
+    if a.shape[0] * a.shape[1] > MAX_TEXELS:
+        raise FieldError("cookie", a.shape, f"at most {MAX_TEXELS} texels (4096x4096)")
     a = np.ascontiguousarray(a[:, :, :3])
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise FieldError("cookie", "array", "texels must be finite and >= 0")
+    if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > MAX_TEXEL):
+        raise FieldError("cookie", "array", f"texels must be finite and in [0, {MAX_TEXEL:g}]")
     return a

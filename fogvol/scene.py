@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 import tomllib
 from dataclasses import dataclass, field, fields as dc_fields
 
@@ -19,7 +20,12 @@ from .animation import Animation, key_values, parse_animation, split_tracks
 from .errors import FieldError, FogvolError
 from .light import Blocker, ShadowMap, Uberlight
 
-MAX_PIXELS = 1 << 26  # 64 Mpix: beyond this the image buffers alone exceed what the renderer should take
+MAX_PIXELS = 1 << 25  # 33.5 Mpixels (8K UHD): the frame's buffers then take about 4 GB
+MAX_SCENE_BYTES = 1 << 20  # a scene file is text: 1 MiB is far beyond any hand-written one
+MAX_SIGMA = 1.0e6  # 1/m: an optical depth of 1e6 in a metre (stiff media included)
+MAX_SCALE, MIN_SCALE = 1.0e6, 1.0e-6  # a mesh's scale factors
+MAX_TRIANGLES = 1 << 23  # 8.4 M triangles a mesh
+MAX_MESH_BYTES = 1 << 29  # 512 MiB
 
 
 @dataclass
@@ -33,13 +39,13 @@ class Camera:
     far: float = 1000.0
 
     def __post_init__(self):
-        self.position = F.vector("position", self.position, 3)
-        self.look_at = F.vector("look_at", self.look_at, 3)
-        self.up = None if self.up is None else F.vector("up", self.up, 3)
-        self.fov = F.real("fov", self.fov, 0.0, 180.0, lo_open=True, hi_open=True)
+        self.position = F.point("position", self.position)
+        self.look_at = F.point("look_at", self.look_at)
+        self.up = None if self.up is None else F.point("up", self.up)
+        self.fov = F.real("fov", self.fov, 0.01, 179.0)
         self.resolution = resolution("resolution", self.resolution)
-        self.near = F.real("near", self.near, 0.0, lo_open=True)
-        self.far = F.real("far", self.far, 0.0, lo_open=True)
+        self.near = F.real("near", self.near, 1.0e-6, 1.0e6)
+        self.far = F.real("far", self.far, 0.0, F.LENGTH, lo_open=True)
         if self.far <= self.near:
             raise FieldError("far", self.far, f"must be > near ({self.near:g})")
         # x right, y up, z backwards (the camera looks along -z): a right-handed view frame
@@ -107,18 +113,16 @@ class Medium:
         if by_parts and by_total:
             raise FieldError("sigma_t", self.sigma_t, "give either sigma_s and sigma_a, or sigma_t and albedo")
         if by_total:
-            st = F.real("sigma_t", 0.0 if self.sigma_t is None else self.sigma_t, 0.0)
+            st = F.real("sigma_t", 0.0 if self.sigma_t is None else self.sigma_t, 0.0, MAX_SIGMA)
             al = F.real("albedo", 1.0 if self.albedo is None else self.albedo, 0.0, 1.0)
             self.sigma_t, self.albedo = st, al
             self.sigma_s, self.sigma_a = st * al, st * (1.0 - al)
         else:
-            self.sigma_s = F.real("sigma_s", 0.0 if self.sigma_s is None else self.sigma_s, 0.0)
-            self.sigma_a = F.real("sigma_a", 0.0 if self.sigma_a is None else self.sigma_a, 0.0)
+            self.sigma_s = F.real("sigma_s", 0.0 if self.sigma_s is None else self.sigma_s, 0.0, MAX_SIGMA)
+            self.sigma_a = F.real("sigma_a", 0.0 if self.sigma_a is None else self.sigma_a, 0.0, MAX_SIGMA)
             self.sigma_t = self.sigma_s + self.sigma_a
             self.albedo = self.sigma_s / self.sigma_t if self.sigma_t > 0 else 1.0
-        if not math.isfinite(self.sigma_t):
-            raise FieldError("sigma_t", self.sigma_t, "must be finite")
-        self.g = F.real("g", self.g, -1.0, 1.0, lo_open=True, hi_open=True)
+        self.g = F.real("g", self.g, -0.999, 0.999)
 
     def replace(self, **changes) -> "Medium":
         base = {"sigma_s": self.sigma_s, "sigma_a": self.sigma_a, "g": self.g}
@@ -158,17 +162,17 @@ class Mesh:
     base_dir: str = ""
 
     def __post_init__(self):
-        self.albedo = F.color("albedo", self.albedo)
-        if max(self.albedo) > 1.0:
-            raise FieldError("albedo", self.albedo, "must be in [0, 1] (a diffuse surface reflects at most what it gets)")
-        self.translate = F.vector("translate", self.translate, 3)
-        self.rotate = F.vector("rotate", self.rotate, 3)
+        if self.file is not None and not isinstance(self.file, str):
+            raise FieldError("file", self.file, "must be a file name")
+        self.albedo = F.color("albedo", self.albedo, 1.0)
+        self.translate = F.point("translate", self.translate)
+        self.rotate = F.vector("rotate", self.rotate, 3, -1.0e6, 1.0e6)
         if isinstance(self.scale, (list, tuple, np.ndarray)):
-            self.scale = F.vector("scale", self.scale, 3)
+            self.scale = F.vector("scale", self.scale, 3, -MAX_SCALE, MAX_SCALE)
         else:
-            self.scale = F.real("scale", self.scale)
-        if not np.all(np.asarray(self.scale) != 0.0):
-            raise FieldError("scale", self.scale, "must be non-zero")
+            self.scale = F.real("scale", self.scale, -MAX_SCALE, MAX_SCALE)
+        if not np.all(np.abs(np.asarray(self.scale)) >= MIN_SCALE):
+            raise FieldError("scale", self.scale, f"must be non-zero (magnitude at least {MIN_SCALE:g})")
         if self.matrix is not None:
             m = F.matrix4("matrix", self.matrix)
             if abs(np.linalg.det(m[:3, :3])) < 1e-12:
@@ -193,6 +197,9 @@ class Mesh:
         if self._geometry is None:
             v, f = self._local_geometry()
             vh = np.c_[v, np.ones(len(v))] @ self.to_world.T
+            if len(vh) and not np.abs(vh[:, :3]).max() <= F.LENGTH:
+                raise FieldError("file" if self.file else "vertices", self.file or "array",
+                                 f"placed, its vertices must lie within {F.LENGTH:g} m of the origin")
             self._geometry = (np.ascontiguousarray(vh[:, :3]), np.ascontiguousarray(f, dtype=np.int32))
         return self._geometry
 
@@ -200,19 +207,27 @@ class Mesh:
         if self.vertices is not None:
             if self.faces is None:
                 raise FieldError("faces", None, "vertices need faces")
-            return _checked_arrays(np.asarray(self.vertices, dtype=np.float64), np.asarray(self.faces), "vertices")
+            return _checked_arrays(np.asarray(self.vertices, dtype=np.float64), np.asarray(self.faces), "vertices",
+                                   "array")
         if self.mesh is not None:
-            return _checked_arrays(np.asarray(self.mesh.vertices, dtype=np.float64), np.asarray(self.mesh.faces), "mesh")
+            return _checked_arrays(np.asarray(self.mesh.vertices, dtype=np.float64), np.asarray(self.mesh.faces),
+                                   "mesh", "trimesh")
         return load_mesh_file(os.path.join(self.base_dir, self.file), self.file)
 
 
-def _checked_arrays(v: np.ndarray, f: np.ndarray, name: str):
+def _checked_arrays(v: np.ndarray, f: np.ndarray, name: str, shown):
+    """(V, 3) vertices and (F, 3) faces, finite, within +-LENGTH, faces indexing the vertices;
+    ``shown``: the value to name in a message (the file as given, or the field)."""
     if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
-        raise FieldError(name, (v.shape, f.shape), "needs (V, 3) vertices and (F, 3) faces")
+        raise FieldError(name, shown, f"needs (V, 3) vertices and (F, 3) faces, not {v.shape} and {f.shape}")
+    if len(f) > MAX_TRIANGLES:
+        raise FieldError(name, shown, f"{len(f)} triangles: at most {MAX_TRIANGLES}")
     if not np.all(np.isfinite(v)):
-        raise FieldError(name, "vertices", "vertices must be finite")
+        raise FieldError(name, shown, "vertices must be finite")
+    if len(v) and np.abs(v).max() > F.LENGTH:
+        raise FieldError(name, shown, f"vertices must lie within {F.LENGTH:g} m of the origin")
     if f.size and (f.min() < 0 or f.max() >= len(v)):
-        raise FieldError(name, "faces", "face indices out of range")
+        raise FieldError(name, shown, "face indices out of range")
     return v, f
 
 
@@ -232,13 +247,18 @@ def load_mesh_file(path: str, shown: str):
 def _read_mesh_file(path: str, shown: str):
     import trimesh  # heavy import, only when a scene has mesh files
 
+    if os.path.getsize(path) > MAX_MESH_BYTES:
+        raise FieldError("file", shown, f"mesh file over {MAX_MESH_BYTES >> 20} MiB")
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise FieldError("file", shown, f"cannot read mesh: {type(exc).__name__}: {exc}".split("\n")[0])
+    except Exception as exc:  # noqa: BLE001 (trimesh raises many types for unreadable files)
+        why = (f"{type(exc).__name__}: {exc}".split("\n")[0][:160]
+               if isinstance(exc, (ValueError, KeyError, IndexError, OSError)) else type(exc).__name__)
+        raise FieldError("file", shown, f"cannot read mesh ({why}): not an OBJ, PLY, STL, GLB or other file "
+                                        f"trimesh reads") from None
     if not hasattr(loaded, "faces") or len(loaded.faces) == 0:
         raise FieldError("file", shown, "mesh has no triangles")
-    return _checked_arrays(np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces), "file")
+    return _checked_arrays(np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces), "file", shown)
 
 
 @dataclass
@@ -256,7 +276,7 @@ class RenderSettings:
         self.rounding = F.choice("rounding", self.rounding, ROUNDINGS)
         self.jitter = F.boolean("jitter", self.jitter)
         self.placement = F.choice("placement", self.placement, PLACEMENTS)
-        self.background = F.color("background", self.background)
+        self.background = F.color("background", self.background, F.BIG)
 
     def replace(self, **changes) -> "RenderSettings":
         return _replace(self, changes)
@@ -290,7 +310,8 @@ class Scene:
         return self.animation is not None and bool(self.animation.tracks)
 
     def at(self, time: float) -> "Scene":
-        """The scene with every track evaluated at ``time`` (seconds)."""
+        """The scene with every track evaluated at ``time`` (seconds); a value the tracks make
+        invalid there is a one-line error naming the file, the field and the time."""
         if not self.animated:
             return self
         groups: dict = {}
@@ -299,14 +320,20 @@ class Scene:
         cam, med = self.camera, self.medium
         lights, meshes = list(self.lights), list(self.meshes)
         for (kind, index), changes in groups.items():
-            if kind == "camera":
-                cam = cam.replace(**changes)
-            elif kind == "medium":
-                med = med.replace(**changes)
-            elif kind == "light":
-                lights[index] = lights[index].replace(**changes)
-            elif kind == "mesh":
-                meshes[index] = meshes[index].replace(**changes)
+            where = kind if index is None else f"{kind}[{index}]"
+            try:
+                if kind == "camera":
+                    cam = cam.replace(**changes)
+                elif kind == "medium":
+                    med = med.replace(**changes)
+                elif kind == "light":
+                    lights[index] = lights[index].replace(**changes)
+                elif kind == "mesh":
+                    meshes[index] = meshes[index].replace(**changes)
+            except FieldError as e:
+                err = e.located(self.path, where)
+                err.reason = f"{err.reason} (the animation at t = {time:g} s)"
+                raise err from None
         return _replace(self, dict(camera=cam, medium=med, lights=lights, meshes=meshes))
 
     def frame(self, n: int) -> "Scene":
@@ -340,6 +367,7 @@ def _replace(obj, changes):
 # --------------------------------------------------------------------------------------------------
 
 _TOP = {"camera", "medium", "render", "light", "mesh", "animation"}
+NOT_ANIMATED = {"resolution"}  # integer fields: a track would interpolate them between integers
 
 
 def _allowed(cls, exclude=()):
@@ -358,9 +386,9 @@ def _build(cls, table, file, where, allowed, required=(), extra=None, tracks=Non
         if key not in table:
             raise FogvolError("missing required field", file=file, field=f"{where}.{key}", value=None)
     static, found = split_tracks(table, file, where)
-    if found and tracks is None:
-        name = next(iter(found))
-        raise FogvolError("cannot be animated", file=file, field=f"{where}.{name}", value=table[name])
+    fixed = [name for name in found if tracks is None or name in NOT_ANIMATED]
+    if fixed:
+        raise FogvolError("cannot be animated", file=file, field=f"{where}.{fixed[0]}", value=table[fixed[0]])
     kwargs = dict(static)
     kwargs.update(extra or {})
     try:
@@ -383,12 +411,12 @@ def _frame_keys(table, file, where):
                           value=table["matrix"])
 
 
-def _list_of_tables(doc, key, file):
-    items = doc.get(key, [])
+def _list_of_tables(items, file, field):
+    """``items`` (a table or an array of tables, [[field]]) as a list of tables."""
     if isinstance(items, dict):
         items = [items]
     if not isinstance(items, list) or not all(isinstance(t, dict) for t in items):
-        raise FogvolError("must be an array of tables ([[%s]])" % key, file=file, field=key, value=items)
+        raise FogvolError(f"must be an array of tables ([[{field}]])", file=file, field=field, value=items)
     return items
 
 
@@ -409,14 +437,12 @@ def scene_from_dict(doc: dict, file: str = "<scene>", base_dir: str = "") -> Sce
     render = _build(RenderSettings, doc.get("render", {}), file, "render", _allowed(RenderSettings))
 
     lights = []
-    for i, t in enumerate(_list_of_tables(doc, "light", file)):
+    for i, t in enumerate(_list_of_tables(doc.get("light", []), file, "light")):
         where = f"light[{i}]"
         _frame_keys(t, file, where)
         t = dict(t)
         shadow_t = t.pop("shadow", {})
-        blockers_t = t.pop("blocker", [])
-        if isinstance(blockers_t, dict):
-            blockers_t = [blockers_t]
+        blockers_t = _list_of_tables(t.pop("blocker", []), file, f"{where}.blocker")
         shadow = _build(ShadowMap, shadow_t, file, f"{where}.shadow", _allowed(ShadowMap))
         blockers = []
         for j, bt in enumerate(blockers_t):
@@ -433,30 +459,73 @@ def scene_from_dict(doc: dict, file: str = "<scene>", base_dir: str = "") -> Sce
                              tracks=tracks, track_key=("light", i)))
 
     meshes = []
-    for i, t in enumerate(_list_of_tables(doc, "mesh", file)):
+    for i, t in enumerate(_list_of_tables(doc.get("mesh", []), file, "mesh")):
         where = f"mesh[{i}]"
         allowed = _allowed(Mesh, {"base_dir", "vertices", "faces", "mesh"})
         m = _build(Mesh, t, file, where, allowed, required=("file",), extra={"base_dir": base_dir},
                    tracks=tracks, track_key=("mesh", i))
         meshes.append(m)
 
-    return Scene(camera=camera, medium=medium, lights=lights, meshes=meshes, render=render, path=file,
-                 animation=anim if ("animation" in doc or tracks) else None)
+    scene = Scene(camera=camera, medium=medium, lights=lights, meshes=meshes, render=render, path=file,
+                  animation=anim if ("animation" in doc or tracks) else None)
+    if tracks:
+        check_animation(scene)
+    return scene
+
+
+def check_animation(scene: Scene, samples: int = 8):
+    """Every value the tracks take, not only at their keys: the scene between every pair of
+    successive key times (of all tracks together) at ``samples`` points, a mesh's scale for a
+    sign change within a segment, and every key time itself. Before any frame is rendered."""
+    tracks = scene.animation.tracks
+    for (kind, index, name), tr in tracks.items():
+        if name == "scale" and len(tr.values) > 1:
+            v = tr.values.reshape(len(tr.values), -1)
+            for k in range(len(v) - 1):  # (each key is non-zero already: a sign change crosses 0)
+                if np.any(v[k] * v[k + 1] < 0.0):
+                    raise FogvolError(f"passes through 0 between keys {k} and {k + 1}: a scale must stay non-zero",
+                                      file=scene.path, field=f"{kind}[{index}].scale", value=tr.values[k:k + 2].tolist())
+    times = np.unique(np.concatenate([tr.times for tr in tracks.values()]))
+    for a, b in zip(times[:-1], times[1:]):
+        for u in np.arange(1, samples) / samples:
+            scene.at(float(a + u * (b - a)))
+    for t in times:
+        scene.at(float(t))
+
+
+def _read_text(path: str) -> str:
+    """The scene file's text: a regular file (not a FIFO or a device) of at most MAX_SCENE_BYTES."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise FogvolError("no such scene file", file=path) from None
+    except OSError as exc:
+        raise FogvolError(f"cannot read scene file: {exc.strerror or exc}", file=path) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise FogvolError("is a directory, not a scene file", file=path)
+    if not stat.S_ISREG(st.st_mode):
+        raise FogvolError("is not a regular file (a FIFO, a socket or a device)", file=path)
+    if st.st_size > MAX_SCENE_BYTES:
+        raise FogvolError(f"scene file of {st.st_size} bytes: at most {MAX_SCENE_BYTES}", file=path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_SCENE_BYTES + 1)
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise FogvolError("is not UTF-8 text", file=path) from None
+    except OSError as exc:
+        raise FogvolError(f"cannot read scene file: {exc.strerror or exc}", file=path) from None
 
 
 def load_scene(path: str) -> Scene:
     """Read and validate a scene file; meshes load lazily but are checked for existence here."""
+    text = _read_text(path)
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise FogvolError("no such scene file", file=path) from None
-    except IsADirectoryError:
-        raise FogvolError("is a directory, not a scene file", file=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FogvolError(f"malformed TOML: {exc}", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FogvolError(f"cannot read scene file: {exc}", file=path) from None
+        doc = tomllib.loads(text)
+    except RecursionError:
+        raise FogvolError("malformed TOML: nested too deeply", file=path) from None
+    except Exception as exc:  # noqa: BLE001 (TOMLDecodeError, and ValueError for integers of over 4300 digits)
+        raise FogvolError(f"malformed TOML: {exc}".split("\n")[0][:200], file=path) from None
     scene = scene_from_dict(doc, file=path, base_dir=os.path.dirname(os.path.abspath(path)))
     for i, m in enumerate(scene.meshes):
         full = os.path.join(m.base_dir, m.file)

@@ -7,13 +7,12 @@ precision; the shader rounds the fetched value.
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
 import warp as wp
 
-from .errors import FieldError
+from .images import load_cookie  # noqa: F401 (slides are read there; kept importable here)
 
 NOISE_PERIOD = 16  # lattice cells per tile of the noise texture
 NOISE_TEXELS = 256  # texels per tile side (a power of two: sampled with wrap 2)
@@ -162,39 +161,3 @@ def noise_texture(period: int = NOISE_PERIOD, texels: int = NOISE_TEXELS, seed: 
     n = n0 + sy * (n1 - n0)  # in about [-0.7, 0.7]
     n = 0.5 + n / (2.0 * np.sqrt(0.5))
     return np.clip(n, 0.0, 1.0).astype(np.float32)
-
-
-def load_cookie(path: str) -> np.ndarray:
-    """An RGB slide from EXR (linear) or PNG/other 8-bit formats (sRGB decoded to linear), (H, W, 3) float32."""
-    if not os.path.isfile(path):
-        raise FieldError("cookie", path, "no such file")
-    ext = os.path.splitext(path)[1].lower()
-    try:
-        if ext == ".exr":
-            import OpenEXR
-
-            with OpenEXR.File(path, separate_channels=True) as f:
-                ch = f.channels()
-                names = [n for n in ("R", "G", "B") if n in ch]
-                if len(names) == 3:
-                    img = np.stack([ch[n].pixels for n in names], axis=-1)
-                elif "Y" in ch:
-                    img = np.repeat(ch["Y"].pixels[..., None], 3, axis=-1)
-                else:
-                    raise ValueError("needs R, G, B or Y channels")
-        else:
-            from PIL import Image
-
-            with Image.open(path) as im:
-                img = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
-            img = np.where(img <= 0.04045, img / 12.92, ((img + 0.055) / 1.055) ** 2.4)
-    except FieldError:
-        raise
-    except Exception as exc:
-        raise FieldError("cookie", path, f"cannot read image: {type(exc).__name__}: {exc}".split("\n")[0])
-    img = np.asarray(img, dtype=np.float32)
-    if img.ndim != 3 or img.shape[0] < 1 or img.shape[1] < 1:
-        raise FieldError("cookie", path, "image has no pixels")
-    if not np.all(np.isfinite(img)) or np.any(img < 0):
-        raise FieldError("cookie", path, "texels must be finite and >= 0")
-    return np.ascontiguousarray(img[:, :, :3])

@@ -113,7 +113,7 @@ def test_unreadable_mesh_file(write_scene, tmp_path):
 
 def test_out_of_range_light_values(write_scene):
     expect_error(write_scene, BASE + "roundness = -1.0\n", "light[0].roundness = -1.0")
-    expect_error(write_scene, BASE + "width = 0.0\nwedge = 0.0\n", "light[0].width", "> 0")
+    expect_error(write_scene, BASE + "width = 0.0\nwedge = 0.0\n", "light[0].width", ">= 1e-06")
     expect_error(write_scene, BASE + 'type = "area"\n', "light[0].type = 'area'")
     expect_error(write_scene, BASE + "cutoff = 0.001\ncuton = 1.0\n", "light[0].cutoff = 0.001", "cuton")
 

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..constants import SQUARE_ROUNDNESS
 from ..light import Uberlight
-from ..textures import NOISE_PERIOD, bilinear_numpy, load_cookie, noise_texture
+from ..images import load_cookie
+from ..textures import NOISE_PERIOD, bilinear_numpy, noise_texture
 
 
 def smoothstep(e0, e1, x):
@@ -82,8 +83,8 @@ def light_f64(light: Uberlight, P: np.ndarray, tex: Textures | None = None) -> n
         fd = light.falloffdist
         with np.errstate(divide="ignore"):
             far = np.where(r > 0, (fd / np.where(r > 0, r, 1.0)) ** light.falloff, 1.0)
-        M = light.maxintensity / light.intensity if light.intensity > 0 else 1.0
-        M = max(M, 1.0)
+        M = light.maxintensity / light.intensity if light.intensity > light.maxintensity * 2.0**-60 else 2.0**60
+        M = min(max(M, 1.0), 2.0**60) if light.intensity > 0 else 1.0  # as the shader's (docs/model.md)
         s = math.log(1.0 / M)
         if abs(s) < 1e-6:
             near = np.ones_like(r)

@@ -16,7 +16,8 @@ import numpy as np
 from ..constants import LIMITS, LOG2E, NO_HIT, SQUARE_ROUNDNESS
 from ..light import Uberlight
 from ..precision import round_to
-from ..textures import NOISE_PERIOD, load_cookie, noise_texture
+from ..images import load_cookie
+from ..textures import NOISE_PERIOD, noise_texture
 from .features import Features, falloff_power
 
 def _smooth_coeffs(e0: float, e1: float, big: float, top: float = LIMITS["fp32"]["max"]) -> tuple[float, float]:
@@ -52,8 +53,10 @@ def _falloff_constants(light: Uberlight, big: float):
     fd = light.falloffdist
     log2fd = math.log2(fd) if fd > 0 else -math.log2(big)
     far = (-0.5 * f, f * log2fd)
-    M = light.maxintensity / light.intensity if light.intensity > 0 else 1.0
-    M = max(M, 1.0)
+    # M = maxintensity / intensity in [1, 2^60]: a tiny intensity clamps at M's ceiling (its light
+    # is then 0 to every precision anyway), never an infinite M and a log of 0
+    M = light.maxintensity / light.intensity if light.intensity > light.maxintensity * 2.0**-60 else 2.0**60
+    M = min(max(M, 1.0), 2.0**60) if light.intensity > 0 else 1.0
     s = math.log(1.0 / M)
     if f == 0.0 or abs(s) < 1e-6:
         near = (0.0, 0.0, 0.0, 0.0)  # the limit M -> 1: a constant 1 inside falloffdist
@@ -169,16 +172,11 @@ def shared_noise() -> np.ndarray:
     return _NOISE_CACHE[0]
 
 
-_COOKIE_CACHE: dict = {}
-
-
 def cookie_texture(light: Uberlight) -> np.ndarray:
+    """The light's slide as an (H, W, 3) array (read once per file version: fogvol.images)."""
     if isinstance(light.cookie, np.ndarray):
         return light.cookie
-    path = light.cookie
-    if path not in _COOKIE_CACHE:
-        _COOKIE_CACHE[path] = load_cookie(path)
-    return _COOKIE_CACHE[path]
+    return load_cookie(light.cookie)
 
 
 def rounded_values(values: dict, precision: str, rounding: str) -> dict:
