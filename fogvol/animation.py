@@ -91,7 +91,7 @@ def parse_track(value, file, where) -> Track:
         if not isinstance(kv, list) or len(kv) != 2:
             raise FogvolError("a key is [time, value]", file=file, field=f"{where}.keys[{i}]", value=kv)
         t, v = kv
-        if not _is_number(t) or not abs(float(t)) <= MAX_TIME:  # (an int too large for a float: False)
+        if not _is_number(t) or not abs(t) <= MAX_TIME:  # (compared as an int: no float overflow)
             raise FogvolError(f"key time must be a number of magnitude at most {MAX_TIME:g} s", file=file,
                               field=f"{where}.keys[{i}]", value=kv)
         if times and t <= times[-1]:
@@ -137,7 +137,7 @@ def parse_animation(table, file) -> Animation:
         if k not in ("fps", "frames"):
             raise FogvolError("unknown field", file=file, field=f"animation.{k}", value=table[k])
     fps = table.get("fps", 24.0)
-    if not _is_number(fps) or not 0 < float(fps) <= MAX_FPS:
+    if not _is_number(fps) or not 0 < fps <= MAX_FPS:
         raise FogvolError(f"must be a number in (0, {MAX_FPS:g}]", file=file, field="animation.fps", value=fps)
     frames = table.get("frames", [0, 0])
     if (not isinstance(frames, list) or len(frames) != 2 or not all(isinstance(f, int) and not isinstance(f, bool)

@@ -3,11 +3,60 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import signal
 import sys
 import time
 
 from .errors import FieldError, FogvolError
+
+MAX_THREADS = 256
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (timeout, a batch scheduler, docker stop), handled as Ctrl-C is: temporaries removed."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, as every other error is."""
+
+    def error(self, message):
+        print(f"fogvol: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+
+def _check_options(args):
+    threads = getattr(args, "threads", None)
+    if threads is not None and not 1 <= threads <= MAX_THREADS:
+        raise FogvolError(f"must be from 1 to {MAX_THREADS}", field="--threads", value=threads)
+    exposure = getattr(args, "exposure", None)
+    if exposure is not None and not (math.isfinite(exposure) and 0 < exposure <= 1e12):
+        raise FogvolError("must be a positive finite number (at most 1e12)", field="--exposure", value=exposure)
+
+
+def _inputs(scene_path: str, scene) -> set:
+    """The files a scene reads: the scene file, its meshes and its slides (real paths)."""
+    out = {os.path.realpath(scene_path)}
+    out |= {os.path.realpath(os.path.join(m.base_dir, m.file)) for m in scene.meshes if m.file}
+    out |= {os.path.realpath(light.cookie) for light in scene.lights if isinstance(light.cookie, str)}
+    return out
+
+
+def _distinct(outputs: dict, inputs: set):
+    """Outputs (flag -> checked path) must not name each other or one of the scene's inputs."""
+    seen = {}
+    for flag, path in outputs.items():
+        real = os.path.realpath(path)
+        if real in inputs:
+            raise FogvolError("would overwrite one of the scene's own files", field=flag, value=path)
+        if real in seen:
+            raise FogvolError(f"names the same file as {seen[real]}", field=flag, value=path)
+        seen[real] = flag
 
 
 def _device(name: str) -> str:
@@ -55,14 +104,17 @@ def cmd_sequence(args, scene) -> int:
 
     frames = parse_frames(args.frames, scene)
     pattern = args.output
-    if args.threads is not None and args.threads < 1:
-        raise FogvolError("must be >= 1", field="--threads", value=args.threads)
+    stem = os.path.splitext(os.path.basename(pattern))[0].replace("#", "").rstrip("_.-") or "frames"
+    log = args.stats_log or os.path.join(os.path.dirname(os.path.abspath(pattern)), f"{stem}_stats.jsonl")
+    outputs = {"-o": io.target(frame_path(pattern, frames[0]), "frames", ".exr"),
+               "--stats-log": io.target(log, "stats log")}
+    if args.preview_video:
+        outputs["--preview-video"] = io.target(args.preview_video, "preview video")
+    _distinct(outputs, _inputs(args.scene, scene))
     opts = FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
                         resolution=scene.camera.resolution if args.resolution else None,
                         device=_device(args.device), threads=args.threads,
                         preview=bool(args.preview_video), half=args.half)
-    stem = os.path.splitext(os.path.basename(pattern))[0].replace("#", "").rstrip("_.-") or "frames"
-    log = args.stats_log or os.path.join(os.path.dirname(os.path.abspath(pattern)), f"{stem}_stats.jsonl")
     t0 = time.perf_counter()
     results = render_sequence(args.scene, frames, pattern, opts, force=args.force,
                               workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
@@ -90,12 +142,14 @@ def cmd_render(args) -> int:
     from .render import Renderer
     from .scene import load_scene
 
+    _check_options(args)
     scene = _apply_overrides(load_scene(args.scene), args)
     if args.frames is not None or "#" in args.output:
         return cmd_sequence(args, scene)
-    io._check_writable(args.output, "EXR")
+    outputs = {"-o": io.target(args.output, "EXR", ".exr")}
     if args.preview:
-        io._check_writable(args.preview, "PNG preview")
+        outputs["--preview"] = io.target(args.preview, "PNG preview", ".png")
+    _distinct(outputs, _inputs(args.scene, scene))
     device = _device(args.device)
     renderer = Renderer(scene, device=device, threads=args.threads)
     try:
@@ -186,10 +240,10 @@ def cmd_cost(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    p = argparse.ArgumentParser(prog="fogvol", description="Light shafts in participating media "
-                                "(Dobashi sampling planes, Überlight, simulated fp24).")
+    p = _Parser(prog="fogvol", description="Light shafts in participating media "
+                "(Dobashi sampling planes, Überlight, simulated fp24).")
     p.add_argument("--version", action="version", version=f"fogvol {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     r = sub.add_parser("render", help="render a scene to EXR")
     r.add_argument("scene", help="scene file (TOML)")
@@ -236,10 +290,17 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (an embedding program): its own handlers stand
+        pass
+    try:
         return args.func(args)
     except FogvolError as e:
         print(f"fogvol: error: {e}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("fogvol: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("fogvol: interrupted", file=sys.stderr)
         return 130

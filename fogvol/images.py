@@ -70,9 +70,13 @@ def _read_exr(path: str) -> np.ndarray:
 
 
 def _read_8bit(path: str) -> np.ndarray:
+    import warnings
+
     from PIL import Image
 
-    with Image.open(path) as im:  # (the size is known before any pixel is decoded)
-        _check_size(path, *im.size)
-        img = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+    with warnings.catch_warnings():  # (Pillow's own size warning: the size is checked here)
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        with Image.open(path) as im:  # the size is known before any pixel is decoded
+            _check_size(path, *im.size)
+            img = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
     return np.where(img <= 0.04045, img / 12.92, ((img + 0.055) / 1.055) ** 2.4)

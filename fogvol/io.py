@@ -1,41 +1,111 @@
 """Files: multi-layer EXR (linear radiance) and tone-mapped sRGB PNG previews.
 
 Every file is written to a temporary name in the target directory and renamed into place, so an
-interrupted or failed write never leaves a partial file under the final name.
+interrupted or failed write never leaves a partial file under the final name. An output must be
+a regular file or not exist yet; a symlink is followed (the file it points to is replaced, the
+link stays). Temporary names are short (``.fogvol-PID-XXXX.tmp.EXT``) and name the process that
+writes them, so that a sequence can tell its own from another run's.
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 
 import numpy as np
 
 from .errors import FogvolError
 
+HALF_MAX = 65504.0
 
-def _check_writable(path: str, what: str):
+
+def target(path: str, what: str, ext: str | None = None) -> str:
+    """Check an output path before anything is rendered, and return the path that will be
+    replaced (``path``, or the file a symlink at it points to). ``ext``: the extension it must
+    have (".exr", ".png")."""
+    if ext is not None and os.path.splitext(path)[1].lower() != ext:
+        raise FogvolError(f"cannot write {what}: the name must end in {ext}", file=path)
     d = os.path.dirname(os.path.abspath(path)) or "."
+    try:
+        limit = os.pathconf(d if os.path.isdir(d) else ".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.path.basename(path).encode()) > limit:
+        raise FogvolError(f"cannot write {what}: the file name is longer than the {limit} bytes this file system "
+                          f"allows", file=path)
+    real = os.path.realpath(path) if os.path.islink(path) else path
+    d = os.path.dirname(os.path.abspath(real)) or "."
     if not os.path.isdir(d):
         raise FogvolError(f"cannot write {what}: directory {d} does not exist", file=path)
     if not os.access(d, os.W_OK):
         raise FogvolError(f"cannot write {what}: directory {d} is not writable", file=path)
-    if os.path.isdir(path):
+    try:
+        mode = os.stat(real).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise FogvolError(f"cannot write {what}: {exc.strerror or exc}", file=path) from None
+    if mode is not None and stat.S_ISDIR(mode):
         raise FogvolError(f"cannot write {what}: is a directory", file=path)
+    if mode is not None and not stat.S_ISREG(mode):
+        raise FogvolError(f"cannot write {what}: is not a regular file (a FIFO, a socket or a device)", file=path)
+    return real
+
+
+def _host() -> str:
+    import hashlib
+    import socket
+
+    return hashlib.sha1(socket.gethostname().encode()).hexdigest()[:6]
+
+
+HOST = _host()
+
+
+def temporary_prefix(pid: int | None = None) -> str:
+    """The start of this process's temporary names: this host and this process (see the module's
+    docstring)."""
+    return f".fogvol-{HOST}-{os.getpid() if pid is None else pid}-"
+
+
+def stale_temporaries(directory: str) -> list:
+    """Temporaries in ``directory`` left by processes of this host that are gone (a killed run's):
+    never another live run's, nor another host's."""
+    import glob
+
+    out = []
+    for p in glob.glob(os.path.join(directory, f".fogvol-{HOST}-*-*.tmp*")):
+        try:
+            pid = int(os.path.basename(p).split("-")[2])
+        except (IndexError, ValueError):
+            continue
+        if pid != os.getpid() and not _alive(pid):
+            out.append(p)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def atomic_write(path: str, what: str, write_fn):
-    """Call write_fn(tmp_path) and rename the result onto path."""
-    _check_writable(path, what)
-    d = os.path.dirname(os.path.abspath(path))
-    base = os.path.basename(path)
-    root, ext = os.path.splitext(base)
-    fd, tmp = tempfile.mkstemp(prefix=f".{root}.", suffix=f".tmp{ext}", dir=d)
+    """Call write_fn(tmp_path) and rename the result onto path (see ``target``)."""
+    real = target(path, what)
+    d = os.path.dirname(os.path.abspath(real))
+    ext = os.path.splitext(real)[1]
+    fd, tmp = tempfile.mkstemp(prefix=temporary_prefix(), suffix=f".tmp{ext}", dir=d)
     os.close(fd)
     try:
         write_fn(tmp)
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes it private; the output gets the usual mode
-        os.replace(tmp, path)
+        os.replace(tmp, real)
     except FogvolError:
         _remove(tmp)
         raise
@@ -99,10 +169,15 @@ def write_exr(path: str, channels, header: dict | None = None, half: bool = Fals
     chans = {}
     for name, arr in channels.items():
         a = np.asarray(arr)
-        if not np.all(np.isfinite(a)):
+        small = half and not name.startswith(("depth", "cost"))
+        with np.errstate(over="ignore"):  # (an overflow is found below, and named)
+            out = np.ascontiguousarray(a.astype(np.float16 if small else np.float32))
+        if not np.all(np.isfinite(out)):  # after the cast: half overflows above 65504
+            if small and np.all(np.isfinite(a)):
+                raise FogvolError(f"channel {name} holds values up to {float(np.abs(a).max()):.3g}, beyond half "
+                                  f"floats' {HALF_MAX:g}: write it without --half", file=path)
             raise FogvolError(f"refusing to write non-finite values in channel {name}", file=path)
-        chans[name] = np.ascontiguousarray(a.astype(np.float16 if half and not name.startswith(("depth", "cost"))
-                                                    else np.float32))
+        chans[name] = out
     hdr = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     for k, v in (header or {}).items():
         hdr[k] = v

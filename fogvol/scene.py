@@ -17,7 +17,7 @@ import numpy as np
 from . import fields as F
 from .constants import PLACEMENTS, PRECISIONS, ROUNDINGS
 from .animation import Animation, key_values, parse_animation, split_tracks
-from .errors import FieldError, FogvolError
+from .errors import FieldError, FogvolError, show
 from .light import Blocker, ShadowMap, Uberlight
 
 MAX_PIXELS = 1 << 25  # 33.5 Mpixels (8K UHD): the frame's buffers then take about 4 GB
@@ -252,10 +252,12 @@ def _read_mesh_file(path: str, shown: str):
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # noqa: BLE001 (trimesh raises many types for unreadable files)
-        why = (f"{type(exc).__name__}: {exc}".split("\n")[0][:160]
-               if isinstance(exc, (ValueError, KeyError, IndexError, OSError)) else type(exc).__name__)
-        raise FieldError("file", shown, f"cannot read mesh ({why}): not an OBJ, PLY, STL, GLB or other file "
-                                        f"trimesh reads") from None
+        # what trimesh says of a damaged file is its reason; a missing optional module (its text
+        # decoder) or an internal error is not the user's to read
+        why = (f" ({exc})".split("\n")[0][:160] if isinstance(exc, (ValueError, KeyError, OSError))
+               and not isinstance(exc, ImportError) else "")
+        raise FieldError("file", shown, f"cannot read mesh{why}: not an OBJ, PLY, STL, GLB or other file trimesh "
+                                        f"reads") from None
     if not hasattr(loaded, "faces") or len(loaded.faces) == 0:
         raise FieldError("file", shown, "mesh has no triangles")
     return _checked_arrays(np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces), "file", shown)
@@ -400,7 +402,10 @@ def _build(cls, table, file, where, allowed, required=(), extra=None, tracks=Non
             try:
                 cls(**{**kwargs, name: value})
             except FieldError as e:
-                raise FogvolError(e.reason, file=file, field=f"{where}.{name}.keys[{i}]", value=value) from None
+                if e.field == name or e.field.startswith(name + "["):
+                    raise FogvolError(e.reason, file=file, field=f"{where}.{name}.keys[{i}]", value=value) from None
+                raise FogvolError(f"{e.reason} (with {name} = {show(value)} at its key {i})", file=file,
+                                  field=f"{where}.{e.field}", value=e.value) from None
         tracks[track_key + (name,)] = track
     return obj
 

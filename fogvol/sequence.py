@@ -14,7 +14,6 @@ frames of a worker that dies.
 
 from __future__ import annotations
 
-import glob
 import json
 import os
 import re
@@ -66,16 +65,21 @@ def parse_frames(spec: str | None, scene) -> list:
         if scene.animation is None:
             return [0]
         return list(scene.animation.frames)
+    from .animation import MAX_FRAMES, check_frames
+
     frames = []
-    for part in spec.split(","):
+    for part in spec.split(",")[:MAX_FRAMES]:
         part = part.strip()
-        m = re.fullmatch(r"(-?\d+)(?:-(-?\d+))?", part)
+        m = re.fullmatch(r"(-?\d{1,12})(?:-(-?\d{1,12}))?", part)
         if not m:
             raise FogvolError("frames are N, A-B or a comma-separated list of those", field="--frames", value=spec)
         a = int(m.group(1))
         b = int(m.group(2)) if m.group(2) is not None else a
         if b < a:
             raise FogvolError("a frame range must not run backwards", field="--frames", value=spec)
+        check_frames(a, b, None, "--frames", spec)
+        if len(frames) + b - a + 1 > MAX_FRAMES:
+            raise FogvolError(f"at most {MAX_FRAMES} frames in one sequence", field="--frames", value=spec)
         frames.extend(range(a, b + 1))
     return sorted(dict.fromkeys(frames))
 
@@ -126,9 +130,11 @@ def render_frame(scene_path: str, n: int, out_path: str, opts: FrameOptions) -> 
 
 
 def _clean_stale_temporaries(pattern: str):
-    d = os.path.dirname(os.path.abspath(pattern)) or "."
-    stem = os.path.splitext(os.path.basename(pattern))[0].split("#")[0]
-    for p in glob.glob(os.path.join(d, f".{stem}*.tmp.*")):
+    """Remove the temporaries of earlier runs into this folder whose process is gone (never a
+    running one's: two runs may share a folder)."""
+    from .io import stale_temporaries
+
+    for p in stale_temporaries(os.path.dirname(os.path.abspath(pattern)) or "."):
         try:
             os.remove(p)
         except OSError:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
+from .. import memory
 from ..errors import FieldError, FogvolError
 from ..fields import boolean
 from ..kcache import load
@@ -144,6 +145,7 @@ class Renderer:
 
     def _build_meshes(self, scene: Scene):
         v, f, alb = scene.geometry()
+        memory.check(scene, self.device, len(f))
         self.has_mesh = len(f) > 0
         if self.has_mesh:
             self.mesh = wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
@@ -163,6 +165,8 @@ class Renderer:
         when they changed."""
         if self._geometry_key(scene) != self._geometry:
             self._build_meshes(scene)
+        elif scene.camera.resolution != self.scene.camera.resolution:
+            memory.check(scene, self.device, len(self.face_albedo) if self.has_mesh else 0)
         self.scene = scene
 
     def close(self):
