@@ -16,11 +16,13 @@ FRACTION = 0.8  # of the memory this process may take
 
 
 def available(device) -> int | None:
-    """Bytes this process may still take on ``device`` (None: unknown)."""
+    """Bytes this process may still take on ``device`` (None: unknown); the environment variable
+    FOGVOL_MAX_MEMORY (bytes) caps it, for a shared machine."""
+    cap = os.environ.get("FOGVOL_MAX_MEMORY")
+    limits = [int(float(cap))] if cap and cap.replace(".", "", 1).replace("e", "", 1).isdigit() else []
     if getattr(device, "is_cuda", False):
         free = getattr(device, "free_memory", None)
-        return int(free) if free else None
-    limits = []
+        return min([int(free)] + limits) if free else (min(limits) if limits else None)
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
