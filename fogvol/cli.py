@@ -290,9 +290,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        signal.signal(signal.SIGTERM, _terminate)
+        previous = signal.signal(signal.SIGTERM, _terminate)
     except ValueError:  # not the main thread (an embedding program): its own handlers stand
-        pass
+        previous = None
     try:
         return args.func(args)
     except FogvolError as e:
@@ -307,6 +307,9 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # output piped into head and the like
         sys.stderr.close()
         return 0
+    finally:
+        if previous is not None:  # (main may be called by a program with handlers of its own)
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

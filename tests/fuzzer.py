@@ -292,7 +292,7 @@ def make_case(seed: int) -> Case:
                 kinds.append("option")
             else:
                 kinds.append(_mutate_doc(rng, doc))
-        except (TypeError, KeyError, IndexError, AttributeError):  # an earlier mutation left no such place
+        except (TypeError, KeyError, IndexError, AttributeError, OverflowError):  # no such place, or no such number
             kinds.append("skipped")
     try:
         text = _unnest(dumps(doc))

@@ -16,7 +16,7 @@ import warp as wp
 
 from .. import memory
 from ..errors import FieldError, FogvolError
-from ..fields import boolean
+from ..fields import boolean, integer
 from ..kcache import load
 from ..launch import Bands, Replay, default_threads, run_ops, splits_planes
 from ..light import Uberlight
@@ -113,10 +113,16 @@ class Renderer:
         self.options = DEFAULT_OPTIONS if options is None else options
         if not isinstance(self.options, RenderOptions):
             raise FogvolError("must be a RenderOptions", field="options", value=options)
+        if not isinstance(scene, Scene):
+            raise FogvolError("must be a fogvol.Scene", field="scene", value=scene)
         self.scene = scene
         self.reuse_shadow_maps = reuse_shadow_maps
-        self.device = wp.get_device(device)
-        self.threads = threads or default_threads()
+        try:
+            self.device = wp.get_device(device)
+        except Exception:  # noqa: BLE001 (Warp's own error names no alternatives)
+            names = ", ".join(d.alias for d in wp.get_devices())
+            raise FogvolError(f"is not a device here ({names})", field="device", value=device) from None
+        self.threads = default_threads() if threads is None else integer("threads", threads, 1, 256)
         self.bands = Bands(self.device, self.threads)
         self.keys = SceneKeys()
         opt = self.options
