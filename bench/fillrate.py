@@ -4,8 +4,9 @@
 
 For every configuration it renders the frame (median of a few, after a warm-up), counts the
 fragments shaded, and prints side by side the fragments per second measured on the Warp device
-and the frame time the cost model predicts for an R300 (8 pipes, 325 MHz). Writes fillrate.csv and
-fillrate.png (matplotlib) under --out.
+and the frame time the cost model predicts for an R300 (8 pipes, 325 MHz) under both R3x0 models
+(the 2003 driver and the r300 compiler; a shader that does not fit ps_2_0 costed as its multipass
+split). Writes fillrate.csv and fillrate.png (matplotlib) under --out.
 """
 
 from __future__ import annotations
@@ -51,9 +52,10 @@ def main():
     else:
         planes, resolutions, sizes = [32, 128, 256], [(320, 180), (640, 360), (1280, 720)], [0.15, 0.45]
     rows = []
-    out_t = Table(["res", "light", "features", "planes", "shaded", "device ms", "Mfrag/s", "R3x0 cyc", "R300 ms",
-                   "R300 fps"], title=f"device {args.device}; measured fp32 frame on the device vs the cost model's "
-                                      f"R300 prediction (fp24 listing)")
+    out_t = Table(["res", "light", "features", "planes", "shaded", "device ms", "Mfrag/s", "passes", "cyc/frag",
+                   "R300 ms", "R300 fps", "r300c ms"],
+                  title=f"device {args.device}; measured fp32 frame on the device vs the cost model's R300 "
+                        f"prediction (fp24 listing; 2003 driver, and r300c: the r300-compiler model)")
     for res in resolutions:
         for size in sizes:
             for feat in (False, True):
@@ -64,15 +66,19 @@ def main():
                     t, _ = median_time(lambda: out.__setitem__("r", R.render(planes=n, precision="fp32")), 3)
                     shaded = out["r"].fragments_shaded
                     fc = scene_cost(sc, precision="fp24", planes=n, device=args.device)
+                    modern = scene_cost(sc, precision="fp24", planes=n, device=args.device, model="r300-compiler")
                     lc = fc.lights[0]
                     rows.append(dict(resolution=f"{res[0]}x{res[1]}", light=size, features="on" if feat else "off",
                                      planes=n, shaded=shaded, seconds=t, frag_per_s=shaded / t,
-                                     r3x0_cycles=lc.counts["r3x0_cycles"], ps20_fits=lc.counts["fits_ps20"],
-                                     r300_ms=fc.seconds * 1e3, r300_fps=1.0 / fc.seconds if fc.seconds else 0.0))
+                                     ps20_alu_slots=lc.counts["ps20_alu_slots"], ps20_fits=lc.counts["fits_ps20"],
+                                     passes=len(lc.passes), cycles_per_fragment=sum(max(a, x, 1) for a, x in lc.passes),
+                                     r300_ms=fc.seconds * 1e3, r300_fps=1.0 / fc.seconds if fc.seconds else 0.0,
+                                     r300_compiler_ms=modern.seconds * 1e3))
                     r = rows[-1]
                     out_t.row(r["resolution"], r["light"], r["features"], r["planes"], r["shaded"],
-                              f"{r['seconds'] * 1e3:.1f}", f"{r['frag_per_s'] / 1e6:.1f}", r["r3x0_cycles"],
-                              f"{r['r300_ms']:.2f}", f"{r['r300_fps']:.0f}")
+                              f"{r['seconds'] * 1e3:.1f}", f"{r['frag_per_s'] / 1e6:.1f}", r["passes"],
+                              r["cycles_per_fragment"], f"{r['r300_ms']:.2f}", f"{r['r300_fps']:.0f}",
+                              f"{r['r300_compiler_ms']:.2f}")
                 R.close()
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "fillrate.csv")
@@ -93,7 +99,10 @@ def main():
         sel = [r for r in rows if r["features"] == feat]
         ax[0].scatter([r["shaded"] for r in sel], [r["seconds"] * 1e3 for r in sel], marker=marker,
                       label=f"features {feat}")
-        ax[1].scatter([r["shaded"] for r in sel], [r["r300_ms"] for r in sel], marker=marker, label=f"features {feat}")
+        ax[1].scatter([r["shaded"] for r in sel], [r["r300_ms"] for r in sel], marker=marker,
+                      label=f"features {feat}, 2003 driver")
+        ax[1].scatter([r["shaded"] for r in sel], [r["r300_compiler_ms"] for r in sel], marker=marker,
+                      facecolors="none", edgecolors="grey", label=f"features {feat}, r300-compiler model")
     for a, title in ((ax[0], f"measured on {args.device}"), (ax[1], "predicted R300 (8 x 325 MHz)")):
         a.set_xscale("log")
         a.set_yscale("log")

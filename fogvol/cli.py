@@ -164,7 +164,7 @@ def cmd_render(args) -> int:
     return 0
 
 
-def _listing_counts(name: str):
+def _listing_counts(name: str, model: str):
     from .cost.counts import count
     from .cost.listings import NAMED, compose, named
     from .uberlight import features_from_name
@@ -178,62 +178,64 @@ def _listing_counts(name: str):
             raise FogvolError(f"unknown listing ({e}); fogvol cost --list names them", field="--listing",
                               value=name) from None
         prog = compose(F, hg).program
-    return prog, count(prog)
+    return prog, dict(count(prog, model), r3x0_model=model)
+
+
+def _cost_list(args) -> int:
+    from .cost.listings import NAMED, listing_name
+    from .scene import load_scene
+    from .uberlight import features_of
+
+    names = list(NAMED)
+    for path in args.scene:
+        sc = _apply_overrides(load_scene(path), args)
+        for light in sc.lights:
+            F = features_of(light, sc.render.precision, shadow=bool(sc.meshes))
+            names.append(listing_name(F, sc.medium.g != 0.0))
+    print("\n".join(dict.fromkeys(names)))
+    return 0
+
+
+def _cost_listing(args) -> int:
+    import json
+
+    prog, c = _listing_counts(args.listing, args.r3x0_model)
+    if args.json:
+        print(json.dumps(dict(listing=args.listing, **c), indent=2))
+        return 0
+    if args.print:
+        print(prog.text.rstrip())
+    for k, v in c.items():
+        print(f"{k:24s} {v}")
+    return 0
 
 
 def cmd_cost(args) -> int:
     import json
 
-    from .cost.listings import NAMED, listing_name
     from .cost.model import Part, scene_cost
+    from .cost.report import frame_lines
     from .scene import load_scene
-    from .uberlight import features_of
 
     if args.list:
-        names = list(NAMED)
-        for path in args.scene:
-            sc = load_scene(path)
-            for light in sc.lights:
-                F = features_of(light, args.precision or sc.render.precision, shadow=bool(sc.meshes))
-                names.append(listing_name(F, sc.medium.g != 0.0))
-        print("\n".join(dict.fromkeys(names)))
-        return 0
+        return _cost_list(args)
     if args.listing:
-        prog, c = _listing_counts(args.listing)
-        if args.json:
-            print(json.dumps(dict(listing=args.listing, **c), indent=2))
-        else:
-            if args.print:
-                print(prog.text.rstrip())
-            for k, v in c.items():
-                print(f"{k:24s} {v}")
-        return 0
+        return _cost_listing(args)
     if len(args.scene) != 1:
         raise FogvolError("give one scene (or --listing NAME, or --list)")
     sc = _apply_overrides(load_scene(args.scene[0]), args)
-    part = Part(pipes=args.pipes, clock_hz=args.clock_mhz * 1e6)
-    fc = scene_cost(sc, precision=args.precision or "fp24", part=part, device=_device(args.device))
+    if not (1 <= args.pipes <= 64):
+        raise FogvolError("must be 1 to 64", field="--pipes", value=args.pipes)
+    if not (1.0 <= args.clock_mhz <= 1e4):
+        raise FogvolError("must be 1 to 10000", field="--clock-mhz", value=args.clock_mhz)
+    r300 = args.pipes == 8 and args.clock_mhz == 325.0
+    part = Part(name="R300, Radeon 9700 Pro" if r300 else "", pipes=args.pipes, clock_hz=args.clock_mhz * 1e6)
+    fc = scene_cost(sc, part=part, device=_device(args.device), model=args.r3x0_model)
     if args.json:
-        print(json.dumps(dict(scene=args.scene[0], **fc.as_dict()), indent=2))
+        print(json.dumps(dict(scene=args.scene[0], precision=sc.render.precision, **fc.as_dict()), indent=2))
         return 0
-    for lc in fc.lights:
-        c = lc.counts
-        if not c:
-            print(lc.listing)
-            continue
-        print(f"{lc.listing}: {c['ps20_alu_slots']} ps_2_0 ALU slots, {c['ps20_tex_slots']} texture, "
-              f"{c['r3x0_cycles']} R3x0 cycles, fits ps_2_0: {c['fits_ps20']}" +
-              (f" ({c['reason']})" if c["reason"] else ""))
-        print(f"{'plane':>5} {'depth':>9} {'area':>10} {'raster':>8} {'rejected':>8} {'shaded':>8} "
-              f"{'alu cyc':>10} {'tex':>8} {'blends':>8}")
-        for p in lc.planes:
-            print(f"{p.index:5d} {p.depth:9.4f} {p.area:10.1f} {p.rasterized:8d} {p.rejected:8d} {p.shaded:8d} "
-                  f"{p.alu_cycles:10d} {p.tex_fetches:8d} {p.blends:8d}")
-    t = fc.totals
-    print(f"total: {t['rasterized']} rasterized, {t['rejected']} rejected, {t['shaded']} shaded, "
-          f"{t['alu_cycles']} ALU cycles, {t['tex_fetches']} texture fetches, {t['blends']} blends")
-    print(f"predicted on {part.pipes} pipes at {args.clock_mhz:g} MHz: {fc.seconds * 1e3:.3f} ms per frame "
-          f"({1.0 / fc.seconds if fc.seconds > 0 else float('inf'):.1f} fps)")
+    print(f"{args.scene[0]}: {sc.camera.resolution[0]}x{sc.camera.resolution[1]}, {sc.render.precision}")
+    print("\n".join(frame_lines(fc, part, per_plane=args.per_plane)))
     return 0
 
 
@@ -270,18 +272,26 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_render)
 
-    c = sub.add_parser("cost", help="ps_2_0 / R3x0 cost of a scene's sampling planes, or of a listing")
-    c.add_argument("scene", nargs="*", help="scene file (TOML)")
-    c.add_argument("--listing", help="counts of one listing (a named one or uberlight:<features>)")
+    c = sub.add_parser("cost", help="ps_2_0 / R3x0 cost of a scene's sampling planes, or of a listing",
+                       description="Predicts what a scene's sampling planes would cost an R3x0 (Radeon 9700 "
+                       "Pro) from the ps_2_0 listing of each light's shader: slots, cycles, fill and frame time "
+                       "(docs/cost_model.md).")
+    c.add_argument("scene", nargs="*", help="scene file (TOML); with --list, any number")
+    c.add_argument("--listing", help="counts of one listing: a named one or uberlight:<features> (--list names them)")
     c.add_argument("--list", action="store_true", help="name the listings (those of the given scenes too)")
     c.add_argument("--print", action="store_true", help="with --listing: print the assembly too")
     c.add_argument("--json", action="store_true", help="machine-readable output")
-    c.add_argument("--planes", type=int)
-    c.add_argument("--resolution")
-    c.add_argument("--precision", choices=("fp32", "fp24", "fp16"))
+    c.add_argument("--per-plane", action="store_true", help="also print every plane's fill and cycles")
+    c.add_argument("--r3x0-model", choices=("2003", "r300-compiler"), default="2003",
+                   help="how the driver fills R3x0 instruction words: 2003 (the driver of the time, default) "
+                   "or r300-compiler (the modern open-source compiler)")
+    c.add_argument("--planes", type=int, help="number of sampling planes (default: the scene's)")
+    c.add_argument("--resolution", help="WxH, overrides the scene's camera resolution")
+    c.add_argument("--precision", choices=("fp32", "fp24", "fp16"),
+                   help="shader precision (default: the scene's)")
     c.add_argument("--pipes", type=int, default=8, help="pixel pipelines (default 8, R300)")
     c.add_argument("--clock-mhz", type=float, default=325.0, help="core clock (default 325, Radeon 9700 Pro)")
-    c.add_argument("--device", default="cpu")
+    c.add_argument("--device", default="cpu", help="Warp device that places the planes: cpu or cuda:0 (default cpu)")
     c.set_defaults(func=cmd_cost, rounding=None, jitter=False)
     return p
 

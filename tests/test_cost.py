@@ -1,13 +1,17 @@
 """The cost model's parts: assembler, fp24 interpreter, slot counts, R3x0 pairing scheduler, and the
 listings against the Warp shader they claim to count."""
 
+import json
+
 import numpy as np
 import pytest
 import warp as wp
 
 import fogvol as fv
 from fogvol.cost.asm import AsmError, parse
-from fogvol.cost.counts import count, count_ps20, schedule_r3x0
+from fogvol.cost.counts import count, count_ps20
+from fogvol.cost.r3x0 import schedule
+from fogvol.cost.split import live_temporaries, split
 from fogvol.cost.interp import Interpreter, Texture
 from fogvol.cost.listings import NAMED, bind, compose, named, named_constants
 from fogvol.precision import round_fp24
@@ -111,38 +115,78 @@ def test_dependent_read_levels():
     assert c["dependent_read_levels"] == 2 and c["ps20_tex_slots"] == 3
 
 
+HAND_MADE = "ps_2_0\ndcl t0\ndcl_2d s0\ndef c9, 1, 1, 1, 1\n"
+
+
 @pytest.mark.parametrize("body,words", [
     ("mul r0.xyz, t0, c0\nrcp r1.w, c1.x", 1),  # an RGB op and an alpha op pair
     ("mul r0.x, t0.x, c0.x\nadd r0.x, r0.x, c1.x", 2),  # dependent: two words
-    ("mul r0.x, t0.x, c0.x\nmul r1.x, t0.y, c0.y", 1),  # two scalars: one goes to the alpha unit
-    ("mul r0.xyz, t0, c0\nmul r1.xyz, t0, c1\nmul r2.xyz, t0, c2", 3),  # RGB only: no pairing
-    ("pow r0.x, t0.x, c0.x", 3),  # log2, mul, exp2 in a chain
-    ("dp4 r0, t0, c0\nmul r1.xyz, t0, c1", 2),  # dp4 takes both units
-    ("rcp r0.x, t0.x\nrsq r1.x, t0.y", 2),  # two transcendentals: both need the alpha unit
+    ("mul r0.x, t0.x, c0.x\nmul r1.x, t0.y, c0.y", 2),  # no renaming: both .x, both the RGB unit
+    ("mul r0.x, t0.x, c0.x\nmul r1.w, t0.y, c0.y", 1),  # .w is the alpha unit
+    ("rcp r0.x, t0.x\nmul r1.xyz, t0, c0", 2),  # a transcendental into .x takes the whole word
+    ("rcp r0.w, t0.x\nmul r1.xyz, t0, c0", 1),
+    ("pow r0.w, t0.x, c0.x", 3),  # log2, mul, exp2 in a chain
+    ("pow r0.x, t0.x, c0.x\nmul r1.w, t0.w, c1.w", 3),  # the pow's mul (RGB) pairs with the alpha op
     ("abs r1, t0\nadd r2, r1, c0", 1),  # abs folds into the reader as a free modifier
-    ("add r1.x, c9.x, -t0.x\nmul r2.x, r1.x, c0.x", 1),  # 1 - x folds as the presubtract
-    ("dp3 r0.x, t0, c0\nrsq r0.y, r0.x\nmul r1.xyz, t0, r0.y", 3),
+    ("add r1.x, c9.x, -t0.x\nmul r2.x, r1.x, c0.x", 2),  # no presubtract folding
+    ("mul r0, t0, c0\nmov oC0, r0", 2),  # the final copy is an op of its own
+    ("mul r0.xy, t0.xzzz, c0", 2),  # .xzzz is not ps_2_0: the compiler's mov comes first
+    ("dp4 r0.x, t0, c0\nmul r1.w, t0, c1", 2),  # dp4 fills the word
+    # in order, two ahead: the first RGB op sees only RGB ops; with unlimited reordering, 3 words
+    ("mul r0.xyz, t0, c0\nmul r1.xyz, t0, c1\nmul r2.xyz, t0, c2\n"
+     "mul r3.w, t0, c3\nmul r4.w, t0, c4\nmul r5.w, t0, c5", 4),
+    ("mul r0.xy, t0, c0\ntexld r1, r0, s0\nmul r2, r1, c1\nmov oC0, r2", 3),  # fetches cost no word
 ])
-def test_scheduler_on_hand_made_programs(body, words):
-    p = parse("ps_2_0\ndcl t0\ndef c9, 1, 1, 1, 1\n" + body)
-    s = schedule_r3x0(p)
+def test_2003_model_on_hand_made_programs(body, words):
+    s = schedule(parse(HAND_MADE + body), "2003")
     assert s["r3x0_cycles"] == words, s["r3x0_words"]
 
 
-def test_scheduler_respects_dependencies_through_fetches():
-    p = parse("ps_2_0\ndcl t0\ndcl_2d s0\nmul r0.xy, t0, c0\ntexld r1, r0, s0\nmul r2, r1, c1\nmov oC0, r2")
-    s = schedule_r3x0(p)
-    assert s["r3x0_cycles"] == 2 and s["r3x0_tex_instructions"] == 1
+@pytest.mark.parametrize("body,words", [
+    ("mul r0.xyz, t0, c0\nrcp r1.w, c1.x", 1),
+    ("mul r0.x, t0.x, c0.x\nadd r0.x, r0.x, c1.x", 2),
+    ("mul r0.x, t0.x, c0.x\nmul r1.x, t0.y, c0.y", 1),  # two scalars: one goes to the alpha unit
+    ("mul r0.xyz, t0, c0\nmul r1.xyz, t0, c1\nmul r2.xyz, t0, c2", 3),  # RGB only: no pairing
+    ("pow r0.x, t0.x, c0.x", 3),
+    ("dp4 r0, t0, c0\nmul r1.xyz, t0, c1", 2),  # dp4 takes both units
+    ("rcp r0.x, t0.x\nrsq r1.x, t0.y", 2),  # two transcendentals: both need the alpha unit
+    ("abs r1, t0\nadd r2, r1, c0", 1),
+    ("add r1.x, c9.x, -t0.x\nmul r2.x, r1.x, c0.x", 1),  # 1 - x folds as the presubtract
+    ("dp3 r0.x, t0, c0\nrsq r0.y, r0.x\nmul r1.xyz, t0, r0.y", 3),
+    ("mul r0.xy, t0, c0\ntexld r1, r0, s0\nmul r2, r1, c1\nmov oC0, r2", 2),
+])
+def test_r300_compiler_model_on_hand_made_programs(body, words):
+    s = schedule(parse(HAND_MADE + body), "r300-compiler")
+    assert s["r3x0_cycles"] == words, s["r3x0_words"]
+
+
+def test_unknown_model_is_an_error():
+    with pytest.raises(ValueError, match="r300-compiler"):
+        schedule(parse(HAND_MADE + "mov oC0, t0"), "r420")
 
 
 # ---------------------------------------------------------------------------------------------- named listings
 
-def test_named_listings_are_counted_and_vectorizing_pays():
-    c = {n: count(named(n)) for n in NAMED}
+@pytest.mark.parametrize("name,slots,cycles", [("clip_superellipse_straight", 42, 40),
+                                                ("clip_superellipse_vectorized", 33, 28)])
+def test_the_published_counts_through_the_cli(name, slots, cycles, capsys):
+    # the seed talk's measured counts (docs/cost_model.md): the listings are what its compiler
+    # emitted, and the 2003 model's rules give what its driver ran
+    from fogvol.cli import main
+
+    assert main(["cost", "--listing", name, "--json"]) == 0
+    c = json.loads(capsys.readouterr().out)
+    assert c["ps20_alu_slots"] + c["ps20_tex_slots"] == slots and c["r3x0_cycles"] == cycles
+    assert c["r3x0_model"] == "2003"
+
+
+def test_named_listings_fit_and_the_models_order():
     for n in NAMED:
-        assert c[n]["fits_ps20"], c[n]["reason"]
-        assert c[n]["r3x0_cycles"] < c[n]["ps20_alu_slots"]  # co-issue: fewer words than slots
-    assert c["clip_superellipse_vectorized"]["ps20_alu_slots"] < c["clip_superellipse_straight"]["ps20_alu_slots"]
+        c = count(named(n))
+        assert c["fits_ps20"], c["reason"]
+        assert c["r3x0_cycles"] <= c["ps20_alu_slots"]
+        assert count(named(n), "r300-compiler")["r3x0_cycles"] < c["r3x0_cycles"]
+    c = {n: count(named(n)) for n in NAMED}
     assert c["clip_superellipse_vectorized"]["r3x0_cycles"] < c["clip_superellipse_straight"]["r3x0_cycles"]
 
 
@@ -260,3 +304,55 @@ def test_leaving_a_feature_out_lowers_the_counted_cycles():
     assert count(compose(features_of(base, "fp24", shadow=False), False).program)["r3x0_cycles"] < cycles  # isotropic phase
     with_shadow = count(compose(features_of(base, "fp24", shadow=True), True).program)
     assert with_shadow["r3x0_cycles"] > cycles and with_shadow["ps20_tex_slots"] == 6
+
+
+# ---------------------------------------------------------------------------------------------- multipass split
+
+def test_live_temporaries_by_hand():
+    p = prog("dcl t0\nmul r0.x, t0.x, c0.x\nmul r1.xy, t0, c1\nadd r0.x, r0.x, r1.y\nmov r1.x, c2.x\n"
+             "add r2, r0.x, r1.x\nmov oC0, r2")
+    assert live_temporaries(p) == [[], ["r0"], ["r0", "r1"], ["r0"], ["r0", "r1"], ["r2"], []]
+
+
+def test_a_split_shader_fits_in_every_pass_and_computes_the_same_light():
+    rng = np.random.default_rng(12)
+    light = fv.Uberlight(width=0.6, height=0.5, cuton=0.5, nearedge=0.3, cutoff=9, faredge=2, roundness=0.7,
+                         shearx=0.1, falloff=2.0, beamdistribution=1.5)
+    med = fv.Medium(sigma_s=0.1, sigma_a=0.02, g=0.4)
+    sm = synthetic_shadow(light)
+    F = features_of(light, "fp24", shadow=True)
+    lst = compose(F, hg=True)
+    assert not count(lst.program)["fits_ps20"]
+    sp = split(lst.program)
+    assert len(sp.passes) >= 2
+    assert all(count_ps20(p.program)["fits_ps20"] for p in sp.passes)
+    P, V = fragments(light, 2000, rng)
+    mc = medium_constants(med, light, "fp24", "nearest")
+    inputs, consts, samplers = bind(lst, light_constants(light, F, sm), mc, P, V, -(V @ np.asarray(mc["par_dir"])))
+    want = Interpreter(lst.program).run(inputs, consts, samplers)["oC0"]
+    n = len(P)
+    screen = np.stack([(np.arange(n) + 0.5) / n, np.full(n, 0.5), np.zeros(n), np.ones(n)], 1)
+    targets = []
+    for p in sp.passes:  # each pass reads the previous one's targets at the fragment's own pixel
+        t_screen = max(int(k[1:]) for k in p.program.decls if k.startswith("t"))
+        s_first = max((int(k[1:]) for k in lst.program.decls if k.startswith("s")), default=-1) + 1
+        tex = {s_first + j: Texture(t[None], "point", "clamp") for j, t in enumerate(targets)}
+        out = Interpreter(p.program).run({**inputs, f"t{t_screen}": screen}, consts, {**samplers, **tex})
+        targets = [out[f"oC{j}"] for j in range(len(p.writes_out))]
+    assert np.array_equal(out["oC0"], want)
+
+
+def test_fogvol_cost_reads_as_one_screen(capsys):
+    from fogvol.cli import main
+
+    assert main(["cost", "scenes/stage_spot.toml"]) == 0
+    text = capsys.readouterr().out
+    assert "fp32" in text.splitlines()[0]  # the precision the scene renders in
+    assert "does not fit: 105 arithmetic slots (ps_2_0 allows 64)" in text and "2 passes" in text
+    assert "ms per frame" in text and "plane " not in text and len(text.splitlines()) < 15
+    assert main(["cost", "scenes/stage_spot.toml", "--per-plane", "--planes", "16"]) == 0
+    table = capsys.readouterr().out
+    assert sum(1 for ln in table.splitlines() if len(ln.split()) == 9 and ln.split()[0].isdigit()) == 16
+    assert main(["cost", "scenes/dusty_room.toml", "--json", "--precision", "fp24"]) == 0
+    c = json.loads(capsys.readouterr().out)
+    assert c["precision"] == "fp24" and c["lights"][0]["counts"]["fits_ps20"] and c["lights"][0]["split"] is None

@@ -29,6 +29,8 @@ N_SOURCES = {
     "texld": 2, "texldp": 2, "texldb": 2, "texkill": 0,
 }
 SCALAR_OPS = {"rcp", "rsq", "exp", "log", "pow", "sincos"}
+# source swizzles ps_2_0 has: the identity, the three rotations and the replicates
+LEGAL_SWIZZLES = {"xyzw", "yzxw", "zxyw", "wzyx", "xxxx", "yyyy", "zzzz", "wwww"}
 REG_LIMITS = {"r": 12, "t": 8, "v": 2, "c": 32, "s": 16, "oC": 4}
 
 

@@ -344,15 +344,15 @@ def named_constants(name: str, light) -> dict:
     a, b, A, B, rnd = light.width, light.height, light.outer_width, light.outer_height, light.roundness
     n = 2.0 / rnd
     if name == "clip_superellipse_straight":
-        return {0: (a, b, A, B), 1: (rnd, 0.0, 0.0, 0.0)}
+        return {0: (a, 0, 0, 0), 1: (b, 0, 0, 0), 2: (A, 0, 0, 0), 3: (B, 0, 0, 0), 4: (rnd, 0.0, 0.0, 0.0)}
     if name == "clip_superellipse_vectorized":
         return {0: (a, A, B, b), 1: (n, -1.0 / n, 0.0, 0.0)}
     if name == "spotlight_volume":
         e0n, e1n = light.cuton - light.nearedge, light.cuton
         inv_n = 1.0 / (e1n - e0n)
         inv_f = 1.0 / light.faredge
-        return {0: (inv_n, inv_f, 0.0, 0.0), 1: (-e0n * inv_n, -light.cutoff * inv_f, 0.0, 0.0),
-                2: (a, A, B, b), 3: (n, -1.0 / n, 0.0, 0.0)}
+        return {0: (a, A, B, b), 1: (n, -1.0 / n, 0.0, 0.0), 2: (inv_n, inv_f, 0.0, 0.0),
+                3: (-e0n * inv_n, -light.cutoff * inv_f, 0.0, 0.0)}
     raise KeyError(name)
 
 

@@ -4,12 +4,13 @@ For every light and sampling plane: the plane's polygon (the camera frustum's sl
 depth, clipped to the light's six clip planes), the fragments it rasterizes (pixel centres inside
 the polygon, the hardware's coverage rule), those the depth test rejects (the plane lies behind
 the depth buffer) and those it shades; each shaded fragment costs the light's listing's R3x0
-cycles, its texture fetches and one blend.
+cycles, its texture fetches and one blend. A listing that does not fit ps_2_0 is costed as the
+passes fogvol.cost.split cuts it into: each pass rasterizes (and depth-tests) the plane again.
 
 Predicted frame time on a part with ``pipes`` pixel pipelines at ``clock_hz``:
 
-    t = sum over lights and planes of  (shaded * max(alu_cycles, tex_fetches, 1) + rejected * z_cost)
-        / (pipes * clock_hz)
+    t = sum over lights, planes and passes of
+            (shaded * max(alu_cycles, tex_fetches, 1) + rejected * z_cost) / (pipes * clock_hz)
 
 ALU words and texture fetches overlap (separate units, latency hidden across the quads in
 flight), so a fragment costs the larger of the two, and at least one clock: the pipe's fill rate
@@ -28,6 +29,7 @@ from ..scene import Scene
 from ..uberlight import features_of
 from .counts import count
 from .listings import compose
+from .split import Split, split
 
 
 @dataclass
@@ -61,9 +63,21 @@ class LightCost:
     listing: str
     counts: dict
     planes: list = field(default_factory=list)
+    split: Split | None = None  # the passes, where the listing does not fit ps_2_0
 
     def total(self, key: str) -> int:
         return int(sum(getattr(p, key) for p in self.planes))
+
+    @property
+    def passes(self) -> list:
+        """(R3x0 cycles, texture fetches) of each pass a fragment takes."""
+        if self.split is not None:
+            return [(p.counts["r3x0_cycles"], p.counts["ps20_tex_slots"]) for p in self.split.passes]
+        return [(self.counts["r3x0_cycles"], self.counts["ps20_tex_slots"])] if self.counts else []
+
+    def as_dict(self) -> dict:
+        return dict(listing=self.listing, counts=self.counts, planes=[asdict(p) for p in self.planes],
+                    split=self.split.as_dict() if self.split is not None else None)
 
 
 @dataclass
@@ -79,8 +93,7 @@ class FrameCost:
 
     def as_dict(self) -> dict:
         return dict(part=asdict(self.part), predicted_seconds=self.seconds, totals=self.totals,
-                    lights=[dict(listing=l.listing, counts=l.counts, planes=[asdict(p) for p in l.planes])
-                            for l in self.lights])
+                    lights=[light.as_dict() for light in self.lights])
 
 
 def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
@@ -102,10 +115,19 @@ def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
     return PL.polygon_area(poly), rasterized, shaded, edge
 
 
+def light_cost(light, precision: str, hg: bool, shadows: bool, model: str) -> LightCost:
+    """The light's listing, its counts under the R3x0 ``model`` and, where it does not fit ps_2_0,
+    its multipass split."""
+    lst = compose(features_of(light, precision, shadow=shadows), hg)
+    c = dict(count(lst.program, model), r3x0_model=model)
+    return LightCost(listing=lst.name, counts=c, split=None if c["fits_ps20"] else split(lst.program, model))
+
+
 def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str = "fp24",
-               part: Part | None = None, shadows: bool = True) -> FrameCost:
+               part: Part | None = None, shadows: bool = True, model: str = "2003") -> FrameCost:
     """Cost of one frame. ``placements``: each light's Placement (footprint, planes) as the renderer
-    placed it (Renderer.place); ``depth`` is the frame's depth buffer (view depth per pixel)."""
+    placed it (Renderer.place); ``depth`` is the frame's depth buffer (view depth per pixel);
+    ``model``: the R3x0 scheduling model (fogvol.cost.r3x0.MODELS)."""
     part = part or Part()
     cam = scene.camera
     hg = scene.medium.g != 0.0
@@ -117,31 +139,32 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
         if not light.volumetric:
             lights.append(LightCost(listing="(surfaces only: no planes)", counts={}))
             continue
-        F = features_of(light, precision, shadow=shadows)
-        lst = compose(F, hg)
-        c = count(lst.program)
-        cyc, tex = c["r3x0_cycles"], c["ps20_tex_slots"]
-        lc = LightCost(listing=lst.name, counts=c)
+        lc = light_cost(light, precision, hg, shadows, model)
+        passes = lc.passes
+        cyc, tex = sum(p[0] for p in passes), sum(p[1] for p in passes)
+        per_fragment = sum(max(a, t, 1) for a, t in passes)
         # the kernel's plane depths: fp32 slab bounds, sample halfway (see fogvol.render)
         b = ps.bounds.astype(np.float32)
         depths = b[:-1] + np.float32(0.5) * (b[1:] - b[:-1])
         for k, z in enumerate(depths):
             area, ras, shd, edge = plane_fill(fp, cam, z, depth)
             lc.planes.append(PlaneCost(k, float(z), area, ras, ras - shd, shd, edge, shd * cyc, shd * tex, shd))
-            clocks += shd * max(cyc, tex, 1) + (ras - shd) * part.z_cost
+            clocks += shd * per_fragment + (ras - shd) * part.z_cost * len(passes)
         lights.append(lc)
     return FrameCost(part=part, lights=lights, seconds=clocks / part.fill_rate)
 
 
-def scene_cost(scene: Scene, precision: str = "fp24", planes: int | None = None, part: Part | None = None,
-               device: str = "cpu") -> FrameCost:
-    """Place the planes as the renderer does (its primary rays give the depth buffer) and cost them."""
+def scene_cost(scene: Scene, precision: str | None = None, planes: int | None = None, part: Part | None = None,
+               device: str = "cpu", model: str = "2003") -> FrameCost:
+    """Place the planes as the renderer does (its primary rays give the depth buffer) and cost them;
+    ``precision`` defaults to the one the scene renders in."""
     from ..render import Renderer
 
     R = Renderer(scene, device=device)
     try:
         depth, _, _ = R.primary()
         placed = R.place(depth, planes=planes)
-        return frame_cost(scene, depth.numpy(), placed, precision, part, shadows=R.has_mesh)
+        return frame_cost(scene, depth.numpy(), placed, precision or scene.render.precision, part,
+                          shadows=R.has_mesh, model=model)
     finally:
         R.close()
