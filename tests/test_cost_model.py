@@ -35,16 +35,29 @@ def test_model_fill_matches_the_fragments_the_renderer_shades(name):
 def test_frame_time_formula_and_the_published_fill_rate():
     part = Part()
     assert part.fill_rate == pytest.approx(2.6e9)  # 8 pipes x 325 MHz: the 9700 Pro's 2.6 Gpix/s
-    sc = small(fv.load_scene(scene_path("stage_spot")), 160, 90)
+    sc = small(fv.load_scene(scene_path("dusty_room")), 160, 90)
     fc = scene_cost(sc, planes=32)
     t = fc.totals
     lc = fc.lights[0]
+    assert lc.counts["fits_ps20"] and lc.split is None
     cyc = max(lc.counts["r3x0_cycles"], lc.counts["ps20_tex_slots"], 1)
     want = (t["shaded"] * cyc + t["rejected"] * part.z_cost) / part.fill_rate
     assert fc.seconds == pytest.approx(want)
     assert t["alu_cycles"] == t["shaded"] * lc.counts["r3x0_cycles"] and t["blends"] == t["shaded"]
     # a part twice as wide is twice as fast
     assert scene_cost(sc, planes=32, part=Part(pipes=16)).seconds == pytest.approx(fc.seconds / 2)
+
+
+def test_a_shader_over_ps20_costs_its_passes():
+    part = Part()
+    sc = small(fv.load_scene(scene_path("stage_spot")), 160, 90)
+    fc = scene_cost(sc, planes=32)
+    t, lc = fc.totals, fc.lights[0]
+    assert not lc.counts["fits_ps20"] and len(lc.split.passes) == 2
+    per_fragment = sum(max(p.counts["r3x0_cycles"], p.counts["ps20_tex_slots"], 1) for p in lc.split.passes)
+    assert per_fragment > max(lc.counts["r3x0_cycles"], 1)  # the split costs more than the one pass would
+    want = (t["shaded"] * per_fragment + t["rejected"] * part.z_cost * 2) / part.fill_rate
+    assert fc.seconds == pytest.approx(want) and t["blends"] == t["shaded"]
 
 
 def test_plain_polygon_fill_by_hand():
