@@ -4,7 +4,8 @@ Layout (``depth`` is (faces, res, res), row 0 at the top):
 
 * spot: one perspective map over the light's box Q in [shearx -+ A] x [sheary -+ B] (Q = xy / z),
   storing the light-space z of the first hit;
-* parallel rays: the same box in Q = xy - shear * z, orthographic, storing z;
+* parallel rays: the box [-A, A] x [-B, B] in Q = xy - shear * z (where the sheared beam lies),
+  orthographic, storing z;
 * omni: a cube map (faces +x, -x, +y, -y, +z, -z, OpenGL orientation) storing the distance |P|.
 
 A texel with no hit stores NO_HIT (fogvol.constants: never in shadow).
@@ -52,6 +53,15 @@ class ShadowMapData:
         return self.device_bounds[block]
 
 
+def map_box(light: Uberlight) -> tuple:
+    """(centre x, half-width, centre y, half-height) of a spot's map in its Q coordinates: a radial
+    light's cross-section is centred on its shear, a parallel light's Q already takes it out."""
+    A, B = light.outer_width, light.outer_height
+    if light.parallelrays:
+        return 0.0, A, 0.0, B
+    return light.shearx, A, light.sheary, B
+
+
 def map_geometry(light: Uberlight):
     """Mapping coefficients and bias terms of a light's shadow map (host side, float64)."""
     res = light.shadow.resolution
@@ -59,8 +69,7 @@ def map_geometry(light: Uberlight):
     if light.type == "omni":
         per_depth = 2.0 / res
         return (0.0, 0.0, 0.0, 0.0), k * per_depth, 0.0, (per_depth, 0.0)
-    A, B = light.outer_width, light.outer_height
-    shx, shy = light.shearx, light.sheary
+    shx, A, shy, B = map_box(light)
     mapping = (1.0 / (2 * A), (A - shx) / (2 * A), -1.0 / (2 * B), (shy + B) / (2 * B))
     texel = 2.0 * max(A, B) / res
     if light.parallelrays:
@@ -178,10 +187,12 @@ def _in_bands(kernel, dim, inputs, device, bands: Bands | None, tail=()):
 
 
 def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False,
-                     bands: Bands | None = None) -> ShadowMapData:
+                     bands: Bands | None = None, method: str = "auto") -> ShadowMapData:
     """Render ``light``'s shadow map against ``mesh`` (a wp.Mesh in world space) on ``device``.
 
-    On the CPU, ``bands`` runs row bands of the map concurrently."""
+    ``method``: "rays" (a ray query per texel), "raster" (the triangles drawn one by one,
+    fogvol.shadow_raster: CPU only) or "auto" (raster on a CPU, rays on a GPU). On the CPU,
+    ``bands`` runs row bands of the map concurrently."""
     res = light.shadow.resolution
     mapping, slope, offset, footprint = map_geometry(light)
     if light.type == "omni":
@@ -189,11 +200,20 @@ def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False,
         box = wp.vec4(0.0)
     else:
         faces, mode = 1, (1 if light.parallelrays else 0)
-        box = wp.vec4(light.shearx, light.outer_width, light.sheary, light.outer_height)
+        box = wp.vec4(*map_box(light))
     depth = wp.empty((faces, res, res), dtype=float, device=device)
-    m = np.asarray(light.to_world, dtype=np.float32)
-    args = [mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary)]
-    _in_bands(_render_map, (faces, res, res), args, device, bands, tail=[depth])
+    if method not in ("auto", "rays", "raster"):
+        raise ValueError(f"method must be auto, rays or raster, not {method!r}")
+    if method == "raster" or (method == "auto" and depth.device.is_cpu):
+        if not depth.device.is_cpu:
+            raise ValueError("rasterized shadow maps are built on a CPU")
+        from .shadow_raster import raster_map
+
+        raster_map(light, mesh, depth, bands)
+    else:
+        m = np.asarray(light.to_world, dtype=np.float32)
+        args = [mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary)]
+        _in_bands(_render_map, (faces, res, res), args, device, bands, tail=[depth])
     host = depth.numpy() if keep_host else None
     return ShadowMapData(depth=host, device_depth=depth, mapping=mapping, resolution=res,
                          slope=slope, offset=offset, footprint=footprint)

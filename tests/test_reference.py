@@ -40,14 +40,15 @@ def test_error_falls_as_planes_increase(name):
     assert errs[2] < errs[0] / 8  # at least first-order convergence over a factor 16 in planes
 
 
+@pytest.mark.parametrize("method", ["rays", "raster"])
 @pytest.mark.parametrize("name", DEFAULT_SCENES)
-def test_shadow_maps_agree_with_the_reference_ray_caster(name):
+def test_shadow_maps_agree_with_the_reference_ray_caster(name, method):
     sc = fv.load_scene(scene_path(name))
     light = sc.lights[0]
     v, f, _ = sc.geometry()
     ref = ShadowMapF64.build(light, v[f])
     R = Renderer(sc)
-    got = build_shadow_map(light, R.mesh, R.device, keep_host=True).depth
+    got = build_shadow_map(light, R.mesh, R.device, keep_host=True, method=method).depth
     a, b = np.minimum(got, 1e4), np.minimum(ref.depth, 1e4)
     close = np.abs(a - b) <= 1e-4 * np.maximum(1.0, b)
     assert close.mean() > 0.9999  # a handful of texels graze a triangle edge

@@ -97,8 +97,11 @@ class ShadowMapF64:
                 faces.append(np.where(np.isfinite(t), t, NO_HIT))
             return cls(np.array(faces), light)
         A, B = light.outer_width, light.outer_height
-        qx = light.shearx + SC * A
-        qy = light.sheary - TC * B
+        # the map's box: centred on the shear for radial rays; for parallel rays Q = xy - shear z
+        # already takes the shear out
+        cx, cy = (0.0, 0.0) if light.parallelrays else (light.shearx, light.sheary)
+        qx = cx + SC * A
+        qy = cy - TC * B
         if light.parallelrays:
             org = np.stack([qx, qy, np.zeros_like(qx)], axis=-1)
             dl = np.array([light.shearx, light.sheary, 1.0])
@@ -106,8 +109,7 @@ class ShadowMapF64:
 
             def project(p):
                 q = p[:, :2] - np.outer(p[:, 2], [light.shearx, light.sheary])
-                return ((q[:, 0] - light.shearx + A) / (2 * A) * res - 0.5,
-                        (light.sheary + B - q[:, 1]) / (2 * B) * res - 0.5)
+                return (q[:, 0] + A) / (2 * A) * res - 0.5, (B - q[:, 1]) / (2 * B) * res - 0.5
         else:
             dirs = np.stack([qx, qy, np.ones_like(qx)], axis=-1)
             dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
@@ -153,13 +155,13 @@ class ShadowMapF64:
         else:
             face = np.zeros(len(P), int)
             A, B = light.outer_width, light.outer_height
-            if light.parallelrays:
+            if light.parallelrays:  # (the map's box: see build)
                 qx, qy = x - light.shearx * z, y - light.sheary * z
             else:
                 zz = np.maximum(z, 1e-30)
-                qx, qy = x / zz, y / zz
-            u = (qx - light.shearx + A) / (2 * A)
-            v = (light.sheary + B - qy) / (2 * B)
+                qx, qy = x / zz - light.shearx, y / zz - light.sheary
+            u = (qx + A) / (2 * A)
+            v = (B - qy) / (2 * B)
         slope, offset = self.bias()
         dref = d * (1.0 - slope) - offset
         X = np.clip(u, -2, 3) * res - 0.5
