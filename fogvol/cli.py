@@ -34,6 +34,9 @@ def _check_options(args):
     threads = getattr(args, "threads", None)
     if threads is not None and not 1 <= threads <= MAX_THREADS:
         raise FogvolError(f"must be from 1 to {MAX_THREADS}", field="--threads", value=threads)
+    workers = getattr(args, "workers", None)
+    if workers is not None and not 1 <= workers <= MAX_THREADS:
+        raise FogvolError(f"must be from 1 to {MAX_THREADS}", field="--workers", value=workers)
     exposure = getattr(args, "exposure", None)
     if exposure is not None and not (math.isfinite(exposure) and 0 < exposure <= 1e12):
         raise FogvolError("must be a positive finite number (at most 1e12)", field="--exposure", value=exposure)
@@ -41,10 +44,7 @@ def _check_options(args):
 
 def _inputs(scene_path: str, scene) -> set:
     """The files a scene reads: the scene file, its meshes and its slides (real paths)."""
-    out = {os.path.realpath(scene_path)}
-    out |= {os.path.realpath(os.path.join(m.base_dir, m.file)) for m in scene.meshes if m.file}
-    out |= {os.path.realpath(light.cookie) for light in scene.lights if isinstance(light.cookie, str)}
-    return out
+    return {os.path.realpath(scene_path), *scene.files()}
 
 
 def _distinct(outputs: dict, inputs: set):
@@ -96,42 +96,41 @@ def _apply_overrides(scene, args):
     return scene
 
 
-def cmd_sequence(args, scene) -> int:
-    import numpy as np
+def _frame_options(args, scene):
+    from .sequence import FrameOptions, parse_layers
 
+    return FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
+                        full=args.full_kernel, resolution=scene.camera.resolution if args.resolution else None,
+                        device=_device(args.device), threads=args.threads, layers=parse_layers(args.layers, args.half),
+                        compression=args.compression, exposure=args.exposure)
+
+
+def cmd_sequence(args, scene) -> int:
     from . import io
-    from .sequence import FrameOptions, frame_path, parse_frames, preview_video, render_sequence
+    from .sequence import frame_path, parse_frames, preview_video, render_sequence
 
     frames = parse_frames(args.frames, scene)
     pattern = args.output
     stem = os.path.splitext(os.path.basename(pattern))[0].replace("#", "").rstrip("_.-") or "frames"
     log = args.stats_log or os.path.join(os.path.dirname(os.path.abspath(pattern)), f"{stem}_stats.jsonl")
+    # a preview video without --preview: the previews go beside the frames
+    preview = args.preview or (os.path.splitext(pattern)[0] + ".png" if args.preview_video else None)
     outputs = {"-o": io.target(frame_path(pattern, frames[0]), "frames", ".exr"),
                "--stats-log": io.target(log, "stats log")}
+    if preview:
+        outputs["--preview"] = io.target(frame_path(preview, frames[0]), "PNG previews", ".png")
     if args.preview_video:
         outputs["--preview-video"] = io.target(args.preview_video, "preview video")
     _distinct(outputs, _inputs(args.scene, scene))
-    opts = FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
-                        resolution=scene.camera.resolution if args.resolution else None,
-                        device=_device(args.device), threads=args.threads,
-                        preview=bool(args.preview_video), half=args.half)
+    opts = _frame_options(args, scene).replace(preview=preview)
     t0 = time.perf_counter()
-    results = render_sequence(args.scene, frames, pattern, opts, force=args.force,
-                              workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                              stats_log=log)
+    results = render_sequence(args.scene, frames, pattern, opts, force=args.force, workers=args.workers,
+                              scheduler=args.scheduler, progress=not args.quiet, stats_log=log)
     seconds = time.perf_counter() - t0
     rendered = [r for r in results if not r.skipped]
     if args.preview_video:
-        pngs = []
-        for n in frames:
-            exr = frame_path(pattern, n)
-            png = os.path.splitext(exr)[0] + ".png"
-            if not os.path.isfile(png):  # a frame completed by an earlier run
-                ch = io.read_exr(exr)
-                io.write_png(png, np.stack([ch["R"], ch["G"], ch["B"]], -1))
-            pngs.append(png)
         fps = scene.animation.fps if scene.animation else 24.0
-        preview_video(pngs, args.preview_video, fps)
+        preview_video([frame_path(preview, n) for n in frames], args.preview_video, fps)
     print(f"{args.scene}: {len(frames)} frames ({len(rendered)} rendered, {len(results) - len(rendered)} already "
           f"complete), {sum(r.fragments for r in rendered)} fragments shaded, {seconds:.2f} s -> {pattern}")
     return 0
@@ -150,14 +149,19 @@ def cmd_render(args) -> int:
     if args.preview:
         outputs["--preview"] = io.target(args.preview, "PNG preview", ".png")
     _distinct(outputs, _inputs(args.scene, scene))
-    device = _device(args.device)
-    renderer = Renderer(scene, device=device, threads=args.threads)
+    opts = _frame_options(args, scene)
+    renderer = Renderer(scene, device=opts.device, threads=args.threads)
     try:
         result = renderer.render(full=args.full_kernel)
     finally:
         renderer.close()
-    result.save(args.output, preview=args.preview, exposure=args.exposure, half=args.half,
-                header={"fogvol_scene": os.path.abspath(args.scene)})
+    from . import __version__
+    from .sequence.output import write_frame
+
+    header = {"fogvol_version": __version__, "fogvol_scene": os.path.abspath(args.scene),
+              "fogvol_planes": result.planes, "fogvol_precision": result.precision}
+    host = {f: getattr(result, f) for f in ("beauty", "fog", "surface", "depth", "fill", "shaded")}
+    write_frame(args.output, host, opts, header, args.preview, args.exposure)
     w, h = scene.camera.resolution
     print(f"{args.scene}: {w}x{h}, {result.planes} planes, {result.precision}, "
           f"{result.fragments_shaded} fragments shaded, {result.seconds:.3f} s -> {args.output}")
@@ -252,22 +256,30 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", required=True, help="output EXR")
     r.add_argument("--planes", type=int, help="number of sampling planes (per light)")
     r.add_argument("--resolution", help="WxH, overrides the scene's camera resolution")
-    r.add_argument("--preview", help="also write a tone-mapped sRGB PNG")
-    r.add_argument("--exposure", type=float, help="preview exposure (default: automatic)")
+    r.add_argument("--preview", help="also write a tone-mapped sRGB PNG (a sequence: a name pattern, #### the "
+                   "frame number)")
+    r.add_argument("--exposure", type=float, help="preview exposure (default: measured on the frame; a sequence: "
+                   "once, on its first frame)")
     r.add_argument("--device", default="cpu", help="Warp device: cpu or cuda:0 (default cpu)")
     r.add_argument("--precision", choices=("fp32", "fp24", "fp16"), help="shader precision")
     r.add_argument("--rounding", choices=("nearest", "truncate"), help="fp24/fp16 rounding mode")
     r.add_argument("--jitter", action="store_true", help="interleaved per-pixel plane offsets")
     r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
-    r.add_argument("--half", action="store_true", help="store colour layers as half floats")
+    r.add_argument("--half", action="store_true", help="store the colour layers as half floats")
+    r.add_argument("--layers", help="layers to write, comma-separated, each NAME, NAME:half or NAME:float: "
+                   "beauty, fog, surface, depth, cost (default: all)")
+    r.add_argument("--compression", choices=("none", "zip", "zips", "piz", "dwaa", "zstd"), default="zip",
+                   help="EXR compression (default zip: read everywhere; zstd is faster and smaller but needs "
+                   "OpenEXR 3.4 to read)")
     r.add_argument("--full-kernel", action="store_true", help="use the kernel with every feature compiled in")
     r.add_argument("--frames", help="render a sequence: N, A-B or a list (default: the scene's [animation] range "
                    "when -o has #s); -o names the frames, #### becoming the frame number")
     r.add_argument("--force", action="store_true", help="re-render frames that are already complete")
-    r.add_argument("--workers", type=int, help="local Dask worker processes (default: one per core; 1 renders "
-                   "in this process)")
+    r.add_argument("--workers", type=int, help="local Dask worker processes (default: one per core on a CPU, "
+                   "this process on a GPU; 1: this process)")
     r.add_argument("--scheduler", help="send the frames to an existing Dask cluster, tcp://HOST:PORT")
-    r.add_argument("--preview-video", help="also encode the frames' previews into a video (needs ffmpeg)")
+    r.add_argument("--preview-video", help="also encode the previews into a video (needs ffmpeg; without "
+                   "--preview the previews go beside the frames)")
     r.add_argument("--stats-log", help="per-frame JSON lines (default: <output stem>_stats.jsonl beside the frames)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_render)

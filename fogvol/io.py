@@ -157,36 +157,64 @@ def _exr_threads(OpenEXR):
         OpenEXR.set_global_thread_count(n)
 
 
-def write_exr(path: str, channels, header: dict | None = None, half: bool = False):
+COMPRESSION_NAMES = {"none": "NO", "zip": "ZIP", "zips": "ZIPS", "piz": "PIZ", "dwaa": "DWAA", "zstd": "ZSTD"}
+
+
+def encode_channels(path: str, channels: dict, half) -> dict:
+    """The channels as the EXR stores them; ``half``: True (colour layers as half floats: depth and
+    the cost counters stay float32), False, or the set of channel names to store as half. The
+    finite check comes after the cast: a value above half's 65504 is an error naming the channel."""
+    chans = {}
+    for name, arr in channels.items():
+        a = np.asarray(arr)
+        small = name in half if isinstance(half, (set, frozenset, dict)) else (
+            half and not name.startswith(("depth", "cost")))
+        with np.errstate(over="ignore"):  # (an overflow is found below, and named)
+            out = np.ascontiguousarray(a.astype(np.float16 if small else np.float32))
+        if not np.all(np.isfinite(out)):
+            if small and np.all(np.isfinite(a)):
+                raise FogvolError(f"channel {name} holds values up to {float(np.abs(a).max()):.3g}, beyond half "
+                                  f"floats' {HALF_MAX:g}: write it as float", file=path)
+            raise FogvolError(f"refusing to write non-finite values in channel {name}", file=path)
+        chans[name] = out
+    return chans
+
+
+def write_exr(path: str, channels, header: dict | None = None, half=False, compression: str = "zip",
+              threads: int | None = None):
     """Write an EXR of named float channels (a dict), or of a RenderResult's layers (layers_of);
-    ``half``: colour layers as half floats (depth and the cost counters stay float32)."""
+    ``half``: see encode_channels; ``compression``: one of COMPRESSION_NAMES; ``threads``: OpenEXR's
+    threads for this file (None: one per core)."""
     import OpenEXR
 
     _exr_threads(OpenEXR)
     if not isinstance(channels, dict):
         channels = layers_of(channels)
-
-    chans = {}
-    for name, arr in channels.items():
-        a = np.asarray(arr)
-        small = half and not name.startswith(("depth", "cost"))
-        with np.errstate(over="ignore"):  # (an overflow is found below, and named)
-            out = np.ascontiguousarray(a.astype(np.float16 if small else np.float32))
-        if not np.all(np.isfinite(out)):  # after the cast: half overflows above 65504
-            if small and np.all(np.isfinite(a)):
-                raise FogvolError(f"channel {name} holds values up to {float(np.abs(a).max()):.3g}, beyond half "
-                                  f"floats' {HALF_MAX:g}: write it without --half", file=path)
-            raise FogvolError(f"refusing to write non-finite values in channel {name}", file=path)
-        chans[name] = out
-    hdr = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    chans = encode_channels(path, channels, half)
+    hdr = {"compression": getattr(OpenEXR, COMPRESSION_NAMES[compression] + "_COMPRESSION"),
+           "type": OpenEXR.scanlineimage}
     for k, v in (header or {}).items():
         hdr[k] = v
 
     def write(tmp):
-        with OpenEXR.File(hdr, chans) as f:
+        kw = {} if threads is None else {"num_threads": threads}
+        with OpenEXR.File(hdr, chans, **kw) as f:
             f.write(tmp)
 
     atomic_write(path, "EXR", write)
+
+
+def exr_header(path: str) -> dict | None:
+    """An EXR's header, read without its pixels (None: not a readable EXR)."""
+    import OpenEXR
+
+    if not os.path.isfile(path):
+        return None
+    try:
+        with OpenEXR.File(path, header_only=True) as f:
+            return dict(f.header())
+    except Exception:  # noqa: BLE001 - any unreadable file is not a complete frame
+        return None
 
 
 def read_exr(path: str) -> dict[str, np.ndarray]:
@@ -208,14 +236,12 @@ def exr_is_complete(path: str, required=("R", "G", "B")) -> bool:
 
 
 def tonemap(rgb: np.ndarray, exposure: float | None = None) -> np.ndarray:
-    """Linear radiance to 8-bit sRGB: exposure (auto: 99.5th percentile of luminance -> 0.9),
+    """Linear radiance to 8-bit sRGB: exposure (None: auto_exposure),
     a smooth shoulder (x / (1 + x) on a stretched scale) and the sRGB transfer curve."""
     rgb = np.nan_to_num(np.asarray(rgb, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     rgb = np.maximum(rgb, 0.0)
     if exposure is None:
-        lum = rgb @ np.array([0.2126, 0.7152, 0.0722])
-        p = float(np.percentile(lum, 99.5)) if lum.size else 0.0
-        exposure = 1.0 / p if p > 0 else 1.0
+        exposure = auto_exposure(rgb)
     x = rgb * exposure
     y = x * (1.0 + x / 4.0) / (1.0 + x)  # Reinhard with white point 2
     y = np.clip(y, 0.0, 1.0)
@@ -223,12 +249,34 @@ def tonemap(rgb: np.ndarray, exposure: float | None = None) -> np.ndarray:
     return np.clip(np.round(srgb * 255.0), 0, 255).astype(np.uint8)
 
 
-def write_png(path: str, rgb: np.ndarray, exposure: float | None = None):
-    """A tone-mapped sRGB preview of linear ``rgb`` (see tonemap)."""
-    from PIL import Image
+def auto_exposure(rgb: np.ndarray) -> float:
+    """The exposure tonemap chooses by itself: the 99.5th percentile of luminance -> 1."""
+    rgb = np.maximum(np.nan_to_num(np.asarray(rgb, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+    lum = rgb @ np.array([0.2126, 0.7152, 0.0722])
+    p = float(np.percentile(lum, 99.5)) if lum.size else 0.0
+    return 1.0 / p if p > 0 else 1.0
+
+
+def write_png(path: str, rgb: np.ndarray, exposure: float | None = None, text: dict | None = None):
+    """A tone-mapped sRGB preview of linear ``rgb`` (see tonemap); ``text``: PNG text fields."""
+    from PIL import Image, PngImagePlugin
 
     img = Image.fromarray(tonemap(rgb, exposure))
-    atomic_write(path, "PNG preview", lambda tmp: img.save(tmp, format="PNG"))
+    info = PngImagePlugin.PngInfo()
+    for k, v in (text or {}).items():
+        info.add_text(k, str(v))
+    atomic_write(path, "PNG preview", lambda tmp: img.save(tmp, format="PNG", pnginfo=info))
+
+
+def png_text(path: str) -> dict:
+    """A PNG's text fields, read without its pixels ({}: none, or not a readable PNG)."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            return dict(getattr(img, "text", {}) or {})
+    except Exception:  # noqa: BLE001
+        return {}
 
 
 def save_result(result, path: str, preview: str | None = None, exposure: float | None = None, half: bool = False,

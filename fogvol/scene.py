@@ -341,6 +341,12 @@ class Scene:
     def frame(self, n: int) -> "Scene":
         return self.at(self.animation.time(n)) if self.animation else self
 
+    def files(self) -> list:
+        """The files the scene reads besides its scene file: meshes and slides (real paths)."""
+        out = [os.path.realpath(os.path.join(m.base_dir, m.file)) for m in self.meshes if m.file]
+        out += [os.path.realpath(light.cookie) for light in self.lights if isinstance(light.cookie, str)]
+        return list(dict.fromkeys(out))
+
     def geometry(self):
         """All meshes in world space: vertices (V, 3), faces (F, 3), per-face albedo (F, 3)."""
         vs, fs, albs, base = [], [], [], 0
