@@ -87,7 +87,8 @@ class FrameResult:
     worker: str = ""
     skipped: bool = False
     render_seconds: float = 0.0
-    write_seconds: float = 0.0  # read-back wait, encoding and writing (in a writer thread)
+    readback_seconds: float = 0.0  # waiting for the layers' copy to the host (a writer thread's)
+    write_seconds: float = 0.0  # encoding and writing the files
     exposure: float | None = None  # the preview's exposure
 
 

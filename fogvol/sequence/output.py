@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -88,10 +87,10 @@ class Readback:
                 or set(bufs) != set(fields):
             bufs = self.ring[slot] = {f: wp.empty_like(getattr(result, f), device="cpu", pinned=True)
                                       for f in fields}
+        stream = wp.get_stream(self.device)  # the frame's kernels ran on it: the copies queue behind
         for f in fields:
-            wp.copy(bufs[f], getattr(result, f))
-        event = wp.Event(self.device)
-        wp.record_event(event)
+            wp.copy(bufs[f], getattr(result, f), stream=stream)
+        event = stream.record_event(wp.Event(self.device))
 
         def wait():
             wp.synchronize_event(event)
@@ -151,8 +150,3 @@ def default_writers() -> int:
         n = os.cpu_count() or 1
     return max(1, min(8, n))
 
-
-def timed(fn, *args):
-    t = time.perf_counter()
-    out = fn(*args)
-    return out, time.perf_counter() - t

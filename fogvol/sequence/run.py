@@ -222,9 +222,10 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
 def _finish(n, path, wait, opts, header, exposure, t0, render_seconds, planes) -> FrameResult:
     t1 = time.perf_counter()
     host = wait()
+    t2 = time.perf_counter()
     preview = frame_path(opts.preview, n) if opts.preview else None
     write_frame(path, host, opts, header, preview, exposure, threads=1)
     now = time.perf_counter()
     return FrameResult(frame=n, path=path, seconds=now - t0, fragments=int(round(float(host["shaded"].sum()))),
                        planes=planes, worker=f"pid {os.getpid()}", render_seconds=render_seconds,
-                       write_seconds=now - t1, exposure=exposure)
+                       readback_seconds=t2 - t1, write_seconds=now - t2, exposure=exposure)
