@@ -88,7 +88,9 @@ def render_frame(scene_path: str, n: int, out_path: str, opts: FrameOptions, key
     t1 = time.perf_counter()
     preview = frame_path(opts.preview, n) if opts.preview else None
     host = {f: getattr(result, f) for f in needed_fields(opts)}
-    exposure = write_frame(out_path, host, opts, _header(scene_path, n, result, key, exposure), preview, exposure)
+    # OpenEXR's threads follow the render's: a single-threaded worker encodes on one thread too
+    exposure = write_frame(out_path, host, opts, _header(scene_path, n, result, key, exposure), preview, exposure,
+                           threads=opts.threads)
     t2 = time.perf_counter()
     return FrameResult(frame=n, path=out_path, seconds=t2 - t0, fragments=result.fragments_shaded,
                        planes=result.planes, worker=_worker_name(), render_seconds=t1 - t0,
