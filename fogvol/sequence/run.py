@@ -174,11 +174,9 @@ def render_sequence(scene_path: str, frames: list, pattern: str, opts: FrameOpti
         for r in plan.skipped:
             log.record(r)
         n_workers = default_workers(opts.device, len(plan.todo)) if workers is None else workers
-        if not plan.todo:
-            pass
-        elif client is None and scheduler is None and n_workers <= 1:
+        if plan.todo and client is None and scheduler is None and n_workers <= 1:
             _run_here(scene_path, plan, opts, done)
-        else:
+        elif plan.todo:
             from .cluster import run_dask
 
             run_dask(scene_path, plan, opts, n_workers, scheduler, retries, done, client)
