@@ -14,17 +14,7 @@ from PIL import Image
 
 import fogvol as fv
 from fogvol.cli import main
-
-BASE = """[camera]
-position = [0, 1, 5]
-look_at = [0, 1, 0]
-resolution = [16, 16]
-[medium]
-sigma_s = 0.1
-[[light]]
-position = [0, 3, 0]
-aim = [0, 0, 0]
-"""
+from fuzzer import BASE  # the smallest valid scene, shared with the fuzzer
 
 
 def run(tmp_path, capsys, text, *args, out="out.exr"):
