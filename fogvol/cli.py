@@ -245,6 +245,7 @@ def cmd_cost(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
+    from .sequence.frames import COMPRESSIONS, DEFAULT_COMPRESSION
 
     p = _Parser(prog="fogvol", description="Light shafts in participating media "
                 "(Dobashi sampling planes, Überlight, simulated fp24).")
@@ -268,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--half", action="store_true", help="store the colour layers as half floats")
     r.add_argument("--layers", help="layers to write, comma-separated, each NAME, NAME:half or NAME:float: "
                    "beauty, fog, surface, depth, cost (default: all)")
-    r.add_argument("--compression", choices=("none", "zip", "zips", "piz", "dwaa", "zstd"), default="zip",
+    r.add_argument("--compression", choices=COMPRESSIONS, default=DEFAULT_COMPRESSION,
                    help="EXR compression (default zip: read everywhere; zstd is faster and smaller but needs "
                    "OpenEXR 3.4 to read)")
     r.add_argument("--full-kernel", action="store_true", help="use the kernel with every feature compiled in")
