@@ -82,7 +82,7 @@ def _apply_overrides(scene, args):
     if cam_changes:
         scene = scene.replace(camera=scene.camera.replace(**cam_changes))
     rs = {}
-    for key in ("planes", "precision", "rounding"):
+    for key in ("planes", "precision", "rounding", "exact_slabs"):
         v = getattr(args, key, None)
         if v is not None:
             rs[key] = v
@@ -100,7 +100,7 @@ def _frame_options(args, scene):
     from .sequence import FrameOptions, parse_layers
 
     return FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
-                        full=args.full_kernel, resolution=scene.camera.resolution if args.resolution else None,
+                        exact_slabs=args.exact_slabs, full=args.full_kernel, resolution=scene.camera.resolution if args.resolution else None,
                         device=_device(args.device), threads=args.threads, layers=parse_layers(args.layers, args.half),
                         compression=args.compression, exposure=args.exposure)
 
@@ -265,6 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--precision", choices=("fp32", "fp24", "fp16"), help="shader precision")
     r.add_argument("--rounding", choices=("nearest", "truncate"), help="fp24/fp16 rounding mode")
     r.add_argument("--jitter", action="store_true", help="interleaved per-pixel plane offsets")
+    r.add_argument("--no-exact-slabs", dest="exact_slabs", action="store_false", default=None,
+                   help="point-sample every slab (no exact inverse-square falloff of radial lights)")
     r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     r.add_argument("--half", action="store_true", help="store the colour layers as half floats")
     r.add_argument("--layers", help="layers to write, comma-separated, each NAME, NAME:half or NAME:float: "

@@ -270,6 +270,7 @@ class RenderSettings:
     rounding: str = "nearest"  # fp24/fp16 rounding: "nearest" (ties to even) or "truncate"
     jitter: bool = False  # per-pixel interleaved plane offsets (trades banding for fine noise)
     placement: str = "auto"  # "uniform", "equiangular" (planes crowd at the light) or "auto" (per light)
+    exact_slabs: bool = True  # slabs integrate a radial light's inverse-square falloff exactly (docs/model.md)
     background: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
@@ -278,6 +279,7 @@ class RenderSettings:
         self.rounding = F.choice("rounding", self.rounding, ROUNDINGS)
         self.jitter = F.boolean("jitter", self.jitter)
         self.placement = F.choice("placement", self.placement, PLACEMENTS)
+        self.exact_slabs = F.boolean("exact_slabs", self.exact_slabs)
         self.background = F.color("background", self.background, F.BIG)
 
     def replace(self, **changes) -> "RenderSettings":

@@ -64,3 +64,75 @@ def test_renderer_within_one_percent_at_256_planes(cfg):
     sc = omni_scene(*cfg)
     r = Renderer(sc).render(planes=256)
     assert relative_rmse(r.fog, analytic_image(sc, cfg[3])) < 0.01
+
+
+# The omni light beside the view rays (bench/omni_convergence.py): a 10 W/sr point at (0.5, 0.3, 4)
+# seen from the origin, its 1/r^2 peak sampled by whichever planes fall near it unless each slab
+# integrates the inverse square
+def beside_the_rays(far):
+    fd = 1e-3
+    light = fv.Uberlight(type="omni", position=(0.5, 0.3, 4.0), intensity=10.0 / fd**2, falloff=2.0, falloffdist=fd,
+                         maxintensity=10.0 / fd**2, cuton=0.0, shadow=fv.ShadowMap(enabled=False))
+    cam = fv.Camera(position=(0, 0, 0), look_at=(0, 0, 1), fov=60, resolution=(128, 128), near=0.001, far=far)
+    return fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.04, sigma_a=0.01), lights=[light])
+
+
+def light_image_mask(scene):
+    # pixels more than 2 px from the light's image: (0.5, 0.3) / 4 over tan(30 deg), at 128 px
+    t = math.tan(math.radians(30.0))
+    x = (-0.5 / 4.0 / t + 1) * 64  # the camera looks down +z with +y up: world +x is image left
+    y = (1 - 0.3 / 4.0 / t) * 64
+    yy, xx = np.mgrid[0:128, 0:128] + 0.5
+    return np.hypot(xx - x, yy - y) > 2.0
+
+
+@pytest.mark.parametrize("far, planes", [(100.0, 32), (1000.0, 64)])
+def test_omni_beside_the_rays_converges_with_every_doubling(far, planes):
+    sc = beside_the_rays(far)
+    truth = fv.reference.airlight_image(sc)
+    mask = light_image_mask(sc)
+    R = Renderer(sc)
+    away, every = [], []
+    for n in (16, 32, 64, 128, 256):
+        fog = R.render(planes=n).fog
+        away.append(relative_rmse(fog[mask], truth[mask]))
+        every.append(relative_rmse(fog, truth))
+    assert all(b < a for a, b in zip(away, away[1:])), away
+    assert all(b < a for a, b in zip(every, every[1:])), every  # near the light's image too
+    assert away[[16, 32, 64, 128, 256].index(planes)] <= 0.01
+
+
+def test_midpoint_slabs_miss_the_peak():
+    # the point-sampled rule on the same case: the error the exact slabs remove (a test that the
+    # switch switches, and that the case is hard)
+    sc = beside_the_rays(100.0)
+    truth = fv.reference.airlight_image(sc)
+    fog = Renderer(sc).render(planes=32, exact_slabs=False).fog
+    assert relative_rmse(fog, truth) > 0.1
+
+
+def test_radial_slab_weight_is_the_integral_of_the_inverse_square():
+    import warp as wp
+
+    from fogvol.render.device import radial_slab
+
+    @wp.kernel
+    def weights(u: wp.array(dtype=wp.vec4), out: wp.array(dtype=wp.vec2)):
+        i = wp.tid()
+        out[i] = radial_slab(u[i][0], u[i][1], u[i][2], u[i][3])
+
+    # (u_a, u_b, h, sigma_t): slabs across, before and far past the closest approach
+    cases = np.array([[-5.0, 7.0, 0.01, 0.0], [0.2, 0.9, 0.3, 0.0], [-40.0, -39.0, 2.0, 0.0], [-3.0, 2.0, 0.05, 0.4],
+                      [1.0, 4.0, 0.5, 0.1]], np.float32)
+    out = wp.empty(len(cases), dtype=wp.vec2, device="cpu")
+    wp.launch(weights, dim=len(cases), inputs=[wp.array(cases, dtype=wp.vec4, device="cpu"), out], device="cpu")
+    for (ua, ub, h, sig), (um, W) in zip(cases.astype(np.float64), out.numpy()):
+        assert ua <= um <= ub
+        # the estimate of int exp(-sig (u - ua)) / q^2 du is W / q_m^2; with sig = 0 it is exact
+        u = np.linspace(ua, ub, 200001)
+        f = np.exp(-sig * (u - ua)) / (h * h + u * u)
+        exact = np.sum((f[1:] + f[:-1]) * 0.5 * np.diff(u))
+        got = W / (h * h + um * um)
+        # with sig > 0 the transmittance is taken at the angle's midpoint: second order in the
+        # slab's angle, a few percent for a slab that spans the whole peak
+        assert got == pytest.approx(exact, rel=1e-5 if sig == 0 else 0.03)

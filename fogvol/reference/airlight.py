@@ -37,3 +37,20 @@ def airlight(I0, sigma_s, sigma_t, D, gamma, x):
     A = T * sg
     xi = np.arctan((x - D * cg) / (D * sg))
     return sigma_s * I0 * np.exp(-T * cg) / (2 * math.pi * D * sg) * (_F(A, math.pi / 4 + xi / 2) - _F(A, g / 2))
+
+
+def airlight_image(scene) -> np.ndarray:
+    """(H, W, 3) fog of ``scene``'s one omni light by the closed form: every ray runs from the
+    near to the far plane (no meshes), the light is a point of intensity I0 = intensity x
+    falloffdist^2 (falloff 2, seen only beyond falloffdist, no window) and the phase isotropic."""
+    cam, med = scene.camera, scene.medium
+    light = scene.lights[0]
+    I0 = light.intensity * light.falloffdist**2
+    dirs = cam.pixel_directions()
+    lr = np.linalg.norm(dirs, axis=-1)
+    to_light = np.asarray(light.position, np.float64) - np.asarray(cam.position, np.float64)
+    D = np.linalg.norm(to_light)
+    gamma = np.arccos(np.clip((dirs / lr[..., None]) @ (to_light / D), -1.0, 1.0))
+    L = (airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.far * lr)
+         - airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.near * lr))
+    return np.repeat(L[..., None], 3, axis=-1) * np.asarray(light.color, np.float64)

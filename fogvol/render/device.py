@@ -81,6 +81,7 @@ class LightFrame:
     par_len: float  # |(shearx, sheary, 1)|
     footprint: wp.vec2  # shadow texel footprint: per unit distance, constant (surface normal offset)
     reach: float  # omni: a radius (light space) beyond which the light is exactly 0; else 0
+    fall_h: float  # radial inverse-square light: its falloffdist, the floor of the rays' distance (slab_rule)
 
 
 @wp.func(inline=True)
@@ -97,6 +98,25 @@ def slab(sigma_t: float, ds: float):
         return wp.vec2(fma(-x, p, 1.0), ds * p)
     T = wp.exp(-x)
     return wp.vec2(T, ds * (1.0 - T) / x)
+
+
+@wp.func(inline=True)
+def radial_slab(u_a: float, u_b: float, h: float, sigma_t: float):
+    # (u_m, W): a slab's sample and in-scatter weight for a light falling off as 1 / q^2, q^2 =
+    # h^2 + u^2, u the distance along the ray from its closest approach to the light (u_a < u_b
+    # the slab's ends, h that approach floored at falloffdist). With u = h tan(xi), du / q^2 =
+    # dxi / h: in xi the peak at the light is flat, so the slab's integral of the inverse square
+    # and the transmittance, int exp(-sigma_t (u - u_a)) G / q^2 du for a slowly varying G, is
+    # (xi_b - xi_a) / h x G(u_m) exp(-sigma_t (u_m - u_a)) with u_m at the slab's middle in xi
+    # (the equiangular midpoint); the fragment's light there is G / q^2, so W carries q_m^2. The
+    # angle is an atan2 of the difference (no cancellation of two near pi/2 angles), and tan of
+    # the middle angle is (sin a + sin b) / (cos a + cos b). Far from the light (h >> u_b - u_a)
+    # this is the midpoint rule.
+    q_a = wp.sqrt(fma(h, h, u_a * u_a))
+    q_b = wp.sqrt(fma(h, h, u_b * u_b))
+    u_m = (u_a * q_b + u_b * q_a) / (q_a + q_b)
+    dxi = wp.atan2(h * (u_b - u_a), fma(h, h, u_a * u_b))
+    return wp.vec2(u_m, dxi / h * fma(h, h, u_m * u_m) * wp.exp(-sigma_t * (u_m - u_a)))
 
 
 @wp.func(inline=True)

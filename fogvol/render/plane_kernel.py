@@ -26,22 +26,24 @@ from ..precision import fma, shader_ops
 from ..uberlight import LightParams, light_function
 from ..uberlight.features import Features
 from .device import (LightFrame, Split, View, image_plane, interleaved, light_interval, lower_bound, plane_sample,
-                     slab, slab_start, sphere_interval, udiv)
+                     radial_slab, slab, slab_start, sphere_interval, udiv)
 from .scattering import scattering_functions
 
 
-def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions):
+def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions,
+                 radial: bool = False):
     """The plane kernel of a light of feature set ``F``. ``hg``: Henyey-Greenstein phase;
     ``stats``: per-plane fragment counters; ``equi``: the planes' bounds are searched (equiangular
     placement) rather than computed from a uniform spacing; ``chunked``: each launch row is a
     (row, chunk) of the light's scissor (fogvol.render.launch.chunk_rows's table), a chunk being
     some of its pixels' planes, composited alone into ``partial``: for light footprints too small
-    to fill a GPU with one thread per pixel."""
-    key = (F.key(), hg, stats, equi, chunked) + options.kernel_key()
-    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options))
+    to fill a GPU with one thread per pixel; ``radial``: the light falls off with the inverse
+    square of its distance, which each slab integrates exactly (see ``radial_slab``)."""
+    key = (F.key(), hg, stats, equi, chunked, radial) + options.kernel_key()
+    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options, radial))
 
 
-def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions):
+def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions, radial: bool):
     light = light_function(F)
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
     mul_, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
@@ -206,6 +208,20 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         b_next = float(0.0)  # equiangular: where the slab behind the current one starts
         if wp.static(equi):
             b_next = slab_start(bounds, c_hi + 1, j)
+        # radial: the ray's closest approach to the light (view depth s_c, distance h, floored
+        # at falloffdist), and the far end of the slab behind the current one as u = lr (s - s_c)
+        s_c = float(0.0)
+        h = float(1.0)
+        u_next = float(0.0)
+        if wp.static(radial):
+            s_c = -wp.dot(fr.origin, dl) / (lr * lr)
+            q = fr.origin + s_c * dl
+            # (floored at a micron: a ray through a light of tiny falloffdist keeps W finite)
+            h = wp.sqrt(wp.max(wp.dot(q, q) + fr.fall_h * fr.fall_h, 1.0e-12))
+            b_far = slab_start(bounds, c_hi + 1, j)
+            if c_hi == k_hi and cut:
+                b_far = s_surf
+            u_next = lr * (b_far - s_c)
         for kk in range(c_hi - c_lo + 1):
             k = c_hi - kk
             T = T_u
@@ -227,6 +243,12 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                     T = T_last
                     w = w_last
             s = plane_sample(bounds, k, j)
+            if wp.static(radial):
+                u_a = lr * (slab_start(bounds, k, j) - s_c)
+                sw = radial_slab(u_a, u_next, h, fr.sigma_t)
+                u_next = u_a
+                s = s_c + sw[0] / lr
+                w = sw[1]
             P = fr.origin + s * dl
             E = light(P, lp)
             C = C * T

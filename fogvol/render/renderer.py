@@ -246,22 +246,23 @@ class Renderer:
     def place(self, depth=None, planes: int | None = None, placement: str | None = None, rows: bool = False) -> list:
         """A Placement (footprint, planes, and with ``rows`` each row's plane bound) of each of the
         scene's lights, against ``depth`` (a device depth buffer; default: the primary rays')."""
-        fs = self._settings(planes, None, None, None, placement, False, False)
+        fs = self._settings(planes, None, None, None, placement, None, False, False)
         depth = self.primary()[0] if depth is None else depth
         return place_lights(self.scene.lights, self.scene.camera, self._view(), depth, fs.planes, fs.placement,
                             self.device, rows=rows)
 
-    def _settings(self, planes, precision, rounding, jitter, placement, stats, full) -> FrameSettings:
+    def _settings(self, planes, precision, rounding, jitter, placement, exact_slabs, stats, full) -> FrameSettings:
         """The frame's settings: the scene's [render] table overridden by render()'s arguments,
         which are validated exactly as the table is."""
-        given = dict(planes=planes, precision=precision, rounding=rounding, jitter=jitter, placement=placement)
+        given = dict(planes=planes, precision=precision, rounding=rounding, jitter=jitter, placement=placement,
+                     exact_slabs=exact_slabs)
         try:
             rs = self.scene.render.replace(**{k: v for k, v in given.items() if v is not None})
             stats, full = boolean("stats", stats), boolean("full", full)
         except FieldError as e:
             raise FogvolError(e.reason, field=f"Renderer.render({e.field})", value=e.value) from None
         return FrameSettings(planes=rs.planes, precision=rs.precision, rounding=rs.rounding, jitter=rs.jitter,
-                             placement=rs.placement, stats=stats, full=full)
+                             placement=rs.placement, exact_slabs=rs.exact_slabs, stats=stats, full=full)
 
     def _setups(self, depth, fs: FrameSettings, keys: FrameKeys, before_place=None) -> list:
         """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
@@ -352,8 +353,8 @@ class Renderer:
 
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
-               jitter: bool | None = None, placement: str | None = None, stats: bool = False,
-               full: bool = False, to_host: bool = True) -> RenderResult:
+               jitter: bool | None = None, placement: str | None = None, exact_slabs: bool | None = None,
+               stats: bool = False, full: bool = False, to_host: bool = True) -> RenderResult:
         """Render one frame. The arguments override the scene's [render] table (None: the table's)
         and are checked as it is. ``stats`` adds per-plane fragment counters (a kernel variant);
         ``full`` forces every light through the kernel with all features compiled in;
@@ -362,7 +363,7 @@ class Renderer:
         the depth layer is the one the next frames reuse while the camera and meshes stay."""
         t0 = time.perf_counter()
         self._compile_seconds = 0.0
-        fs = self._settings(planes, precision, rounding, jitter, placement, stats, full)
+        fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full)
         sc = self.scene
         keys = FrameKeys(camera=self.keys(sc.camera), medium=self.keys(sc.medium),
                          lights=tuple(map(self.keys, sc.lights)))

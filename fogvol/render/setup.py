@@ -30,6 +30,7 @@ class FrameSettings:
     rounding: str
     jitter: bool
     placement: str
+    exact_slabs: bool = True
     stats: bool = False
     full: bool = False
 
@@ -133,6 +134,12 @@ class SetupContext:
     unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
 
 
+def inverse_square(light: Uberlight) -> bool:
+    """Whether the light's fog falls off as the inverse square of the distance to a point: an
+    omni light or a spot, not parallel rays, with falloff 2 beyond a falloffdist > 0."""
+    return (light.volumetric and not light.parallelrays and light.falloff == 2.0 and light.falloffdist > 0.0)
+
+
 def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: FrameSettings, shadow_map) -> LightSetup:
     """The set-up of a seen light (``placed.planes`` is not None); ``shadow_map`` or None."""
     dev, options = ctx.device, ctx.options
@@ -148,7 +155,7 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
     chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if ctx.split_planes else None
     n_chunks = 1 if chunks is None else chunks.most
     kernel = plane_kernel(F, hg=(ctx.medium.g != 0.0) or fs.full, stats=fs.stats, equi=ps.kind == "equiangular",
-                          chunked=n_chunks > 1, options=options)
+                          chunked=n_chunks > 1, options=options, radial=fs.exact_slabs and inverse_square(light))
     b = ps.bounds
     b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
     bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)

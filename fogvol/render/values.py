@@ -91,4 +91,5 @@ def light_frame(light: Uberlight, cam: Camera, fp: PL.LightFootprint, ps: PL.Pla
     # the margin is far above the rounding of the shader's distance in any precision (fp16:
     # 2^-11), so no fragment it leaves out has a nonzero depth window
     fr.reach = light.depth_range[1] * (1.0 + reach_margin) if light.type == "omni" else 0.0
+    fr.fall_h = light.falloffdist
     return fr

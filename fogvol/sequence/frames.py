@@ -62,6 +62,7 @@ class FrameOptions:
     precision: str | None = None
     rounding: str | None = None
     jitter: bool = False
+    exact_slabs: bool | None = None
     full: bool = False  # the kernel with every feature compiled in
     resolution: tuple | None = None
     device: str = "cpu"
@@ -142,13 +143,14 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
     from .. import __version__
 
     rs = scene.render.replace(**{k: v for k, v in (("planes", opts.planes), ("precision", opts.precision),
-                                                   ("rounding", opts.rounding)) if v is not None})
+                                                   ("rounding", opts.rounding), ("exact_slabs", opts.exact_slabs))
+                                if v is not None})
     res = tuple(opts.resolution) if opts.resolution is not None else scene.camera.resolution
     h = hashlib.sha256()
     for path in [scene_path] + scene.files():
         h.update(f"{os.path.basename(path)}:{_file_digest(path)};".encode())
     settings = dict(resolution=res, planes=rs.planes, precision=rs.precision, rounding=rs.rounding,
-                    jitter=bool(opts.jitter or rs.jitter), placement=rs.placement, full=opts.full,
+                    jitter=bool(opts.jitter or rs.jitter), placement=rs.placement, exact_slabs=rs.exact_slabs, full=opts.full,
                     layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
     h.update(repr(sorted(settings.items())).encode())
     return h.hexdigest()
