@@ -84,6 +84,26 @@ def test_interleaved_planes_keep_the_midpoint_order():
     assert jittered[1] < jittered[0] / 16, jittered  # second order over a factor 4 in planes
 
 
+@pytest.mark.parametrize("placement", ["uniform", "equiangular"])
+@pytest.mark.parametrize("exact_slabs", [True, False])
+def test_interleaved_offsets_add_no_bias_at_the_ends(placement, exact_slabs):
+    """The camera inside an omni light's volume: the light is on at the first plane's slab. Slabs
+    shifted with their samples there (and unequal slabs' samples off their middles) left an error
+    linear in each pixel's offset, ~0.4% of the fog at 128 planes, that no pixel filter removes:
+    per offset class of the 4x4 pattern, the mean error must be as small as the uniform planes'."""
+    sc = small(fv.load_scene(scene_path("lantern_omni"))).replace(meshes=[])
+    ref = render_reference(sc, samples=1024).fog
+    R = Renderer(sc)
+    kw = dict(planes=128, placement=placement, exact_slabs=exact_slabs)
+    err = (R.render(jitter=True, **kw).fog - ref)[..., 0] / ref[..., 0].mean()
+    base = np.abs((R.render(jitter=False, **kw).fog - ref)[..., 0]).mean() / ref[..., 0].mean()
+    yy, xx = np.mgrid[0:sc.camera.height, 0:sc.camera.width]
+    x0, x1, y0, y1 = xx & 1, (xx >> 1) & 1, yy & 1, (yy >> 1) & 1
+    offset = 8 * (x0 ^ y0) + 4 * y0 + 2 * (x1 ^ y1) + y1  # the kernel's Bayer index
+    bias = np.array([err[offset == k].mean() for k in range(16)])
+    assert np.abs(bias).max() < max(2 * base, 5e-4), (bias, base)
+
+
 @pytest.mark.parametrize("name,resolution", [("dusty_room", 300), ("stage_spot", 512), ("lantern_omni", 77)])
 def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
     """The fp32 kernels index shadow texels as integers; the all-features kernel forms the texture

@@ -127,28 +127,43 @@ def plane_sample(bounds: wp.array(dtype=float), k: int, j: float):
 
 
 @wp.func(inline=True)
-def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
-    # smallest k in [0, n] whose plane sample is >= x
-    lo = int(0)
-    hi = n
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if plane_sample(bounds, mid, j) < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@wp.func(inline=True)
 def slab_start(bounds: wp.array(dtype=float), k: int, j: float):
     # where plane k's slab begins: its bound shifted with the sample by (j - 1/2) of its spacing,
     # so that every sample stays at the middle of its slab. (Slabs [bounds[k], bounds[k+1]] with
     # off-centre samples would make the rule first order in the plane spacing, an error
-    # ~ (1/2 - j) sigma_t ds that does not average out.) bounds carries one extrapolated entry
-    # past the last plane; j = 1/2 gives bounds[k] exactly.
+    # ~ (1/2 - j) sigma_t ds that does not average out.) The ends stay where they are: plane 0's
+    # slab begins at bounds[0], and bounds repeats its last entry, so the last slab ends at it;
+    # shifted, they would leave (j - 1/2) of a slab uncovered at one end and add as much past
+    # the other, again first order wherever the light is on at the ends (a camera inside an
+    # omni light's volume). j = 1/2 gives bounds[k] exactly.
     b0 = fetch(bounds, k)
+    if k == 0:
+        return b0
     return fmax(fma(j - 0.5, fetch(bounds, k + 1) - b0, b0), 0.0)
+
+
+@wp.func(inline=True)
+def slab_sample(bounds: wp.array(dtype=float), k: int, j: float):
+    # the middle of plane k's slab: unequal (equiangular) slabs shifted by (j - 1/2) of their
+    # spacings have their middle off plane_sample by (j - 1/2) of half the spacings' difference,
+    # a first-order error where the spacing changes fast; j = 1/2 is plane_sample exactly
+    if j == 0.5:
+        return plane_sample(bounds, k, j)
+    return 0.5 * (slab_start(bounds, k, j) + slab_start(bounds, k + 1, j))
+
+
+@wp.func(inline=True)
+def lower_bound(bounds: wp.array(dtype=float), j: float, x: float, n: int):
+    # smallest k in [0, n] whose slab_sample is >= x (the equiangular planes')
+    lo = int(0)
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if slab_sample(bounds, mid, j) < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @wp.func(inline=True)

@@ -26,7 +26,7 @@ from ..precision import fma, shader_ops
 from ..uberlight import LightParams, light_function
 from ..uberlight.features import Features
 from .device import (LightFrame, Split, View, image_plane, interleaved, light_interval, lower_bound, plane_sample,
-                     radial_slab, slab, slab_start, sphere_interval, udiv)
+                     radial_slab, slab, slab_sample, slab_start, sphere_interval, udiv)
 from .scattering import scattering_functions
 
 
@@ -168,9 +168,9 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
     def end_slabs(bounds: wp.array(dtype=float), fr: LightFrame, j: float, lr: float, s_surf: float, cut: bool,
                   k_lo: int, k_hi: int, c_lo: int, c_hi: int):
         # (T, w) of the uniform slabs and of the two that may differ: the first visited may end at
-        # the surface, and the eye may clip the start of plane 0's (no other: its start is >= half
-        # a spacing). Found here: written in the loop, the compiler evaluates the exponential for
-        # every fragment. A chunk finds only the end slabs it holds (chunk threads repeat their
+        # the surface, and with interleaved offsets the slabs of planes 0 and count - 1 keep their
+        # outer bound (see slab_start). Found here: written in the loop, the compiler evaluates the
+        # exponential for every fragment. A chunk finds only the end slabs it holds (chunk threads repeat their
         # set-up). As floats: a vector assigned in a branch costs the GPU's compiler registers.
         Tw = slab(fr.sigma_t, fr.spacing * lr)
         T_u = Tw[0]
@@ -180,9 +180,10 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         T_last = T_u
         w_last = w_u
         if wp.static(not equi):
+            end = fr.count - 1
             if c_hi == k_hi:
                 b_first = slab_start(bounds, k_hi, j)
-                if cut or b_first == 0.0:
+                if cut or (fr.jitter != 0 and (k_hi == 0 or k_hi == end)):
                     ds = (slab_start(bounds, k_hi + 1, j) - b_first) * lr
                     if cut:
                         ds = (s_surf - b_first) * lr
@@ -191,7 +192,7 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                     w_first = Tw[1]
             if c_lo == k_lo:
                 b_last = slab_start(bounds, k_lo, j)
-                if b_last == 0.0:
+                if fr.jitter != 0 and (k_lo == 0 or k_lo == end):
                     ds = (slab_start(bounds, k_lo + 1, j) - b_last) * lr
                     Tw = slab(fr.sigma_t, ds)
                     T_last = Tw[0]
@@ -243,6 +244,8 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                     T = T_last
                     w = w_last
             s = plane_sample(bounds, k, j)
+            if wp.static(equi):
+                s = slab_sample(bounds, k, j)
             if wp.static(radial):
                 u_a = lr * (slab_start(bounds, k, j) - s_c)
                 sw = radial_slab(u_a, u_next, h, fr.sigma_t)

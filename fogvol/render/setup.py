@@ -55,7 +55,7 @@ class LightSetup:
     params: LightParams
     frame: LightFrame
     kernel: object
-    bounds: wp.array  # the planes' slab bounds, one extrapolated past the last plane (see slab_start)
+    bounds: wp.array  # the planes' slab bounds, the last one repeated (see slab_start)
     chunks: Chunks | None  # None: one thread per pixel
     partial: wp.array  # (chunks, rows, cols): the chunks' sums, when chunked
     table: wp.array  # Chunks.table on the device
@@ -157,7 +157,7 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
     kernel = plane_kernel(F, hg=(ctx.medium.g != 0.0) or fs.full, stats=fs.stats, equi=ps.kind == "equiangular",
                           chunked=n_chunks > 1, options=options, radial=fs.exact_slabs and inverse_square(light))
     b = ps.bounds
-    b = np.append(b, 2.0 * b[-1] - b[-2])  # the slab past the last plane (see slab_start)
+    b = np.append(b, b[-1])  # the last slab ends at the last bound for any offset (see slab_start)
     bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)
     partial, table, row_chunks = ctx.unused["partial"], ctx.unused["table"], ctx.unused["rows"]
     if n_chunks > 1:
