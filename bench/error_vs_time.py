@@ -1,10 +1,12 @@
-"""Error against run time: plane count x precision x plane placement, for every default scene.
+"""Error against run time: plane count x precision x plane placement x slab rule, for every
+default scene (sun_sweep at frame 239).
 
     python bench/error_vs_time.py [--quick] [--resolution 128x72] [--out bench/out]
 
 For each scene the float64 reference (fogvol.reference) is computed once; then every combination
-of planes (8 ... 1024), precision (fp16, fp24, fp32) and placement (uniform planes, or the
-interleaved 4x4 offsets) is rendered, timed (median of 3 after a warm-up) and compared. Two
+of planes (8 ... 1024), precision (fp16, fp24, fp32), placement (uniform planes, or the
+interleaved 4x4 offsets) and, for a scene with an inverse-square light, the slab rule (exact
+falloff, or point samples: exact_slabs) is rendered, timed (median of 3 after a warm-up) and compared. Two
 errors, relative RMSE against the reference: per pixel, and at display resolution (both images
 box-filtered 4x4, the way interleaved sampling is meant to be seen). Prints the table, the planes
 each scene needs for 1% error, writes error_vs_time.csv and a log-log plot with each scene's
@@ -18,12 +20,15 @@ import csv
 import os
 
 
-from _common import ROOT, SCENES, median_time, scene_path, table
+from _common import ROOT, median_time, scene_path, table
 
 import fogvol as fv
 from fogvol.reference import relative_rmse, render_reference
 from fogvol.render import Renderer
+from fogvol.render.setup import inverse_square
 from fogvol.scene import resolution
+
+SCENES = ["dusty_room", "stage_spot", "lantern_omni", "sun_sweep"]
 
 
 def box4(img):
@@ -55,20 +60,24 @@ def main():
     rows = []
     for name in SCENES:
         sc = fv.load_scene(scene_path(name))
+        if name == "sun_sweep":
+            sc = sc.frame(239)
         sc = sc.replace(camera=sc.camera.replace(resolution=res))
+        rules = (True, False) if any(inverse_square(l) for l in sc.lights) else (True,)
         ref = render_reference(sc, samples=512 if args.quick else 2048)
         print(f"{name}: reference error bound {ref.error_bound:.1e}", flush=True)
         ref4 = box4(ref.beauty)
         R = Renderer(sc)
         for n in planes:
             for precision in precisions:
-                for jitter in (False, True):
+                for jitter, exact in ((jt, ex) for jt in (False, True) for ex in rules):
                     out = {}
-                    t, _ = median_time(lambda: out.__setitem__("r", R.render(planes=n, precision=precision,
-                                                                              jitter=jitter)), 1 if args.quick else 3)
+                    t, _ = median_time(lambda: out.__setitem__("r", R.render(planes=n, precision=precision, jitter=jitter,
+                                                                              exact_slabs=exact)), 1 if args.quick else 3)
                     img = out["r"].beauty
                     rows.append(dict(scene=name, planes=n, precision=precision,
-                                     placement="interleaved" if jitter else "uniform", seconds=t,
+                                     placement="interleaved" if jitter else "uniform",
+                                     slabs="exact" if exact else "midpoint", seconds=t,
                                      rmse=relative_rmse(img, ref.beauty), rmse_display=relative_rmse(box4(img), ref4),
                                      reference_bound=ref.error_bound))
         R.close()
@@ -77,20 +86,21 @@ def main():
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    print(table([[r["scene"], r["planes"], r["precision"], r["placement"], f"{r['seconds'] * 1e3:.1f}",
+    print(table([[r["scene"], r["planes"], r["precision"], r["placement"], r["slabs"], f"{r['seconds'] * 1e3:.1f}",
                   f"{r['rmse']:.2e}", f"{r['rmse_display']:.2e}"] for r in rows],
-                ["scene", "planes", "precision", "placement", "ms", "rmse", "rmse 4x4"]))
+                ["scene", "planes", "precision", "placement", "slabs", "ms", "rmse", "rmse 4x4"]))
     print()
     for name in SCENES:
         for metric in ("rmse", "rmse_display"):
             for placement in ("uniform", "interleaved"):
-                sel = [r for r in rows if r["scene"] == name and r["precision"] == "fp32" and r["placement"] == placement]
+                sel = [r for r in rows if r["scene"] == name and r["precision"] == "fp32" and r["placement"] == placement
+                       and r["slabs"] == "exact"]
                 ok = [r["planes"] for r in sel if r[metric] <= 0.01]
                 need = min(ok) if ok else f"> {max(planes)}"
                 print(f"{name}: {placement} planes, fp32, {metric}: 1% error needs {need} planes")
         wins = sum(1 for a in rows for b in rows if a["scene"] == b["scene"] == name and a["planes"] == b["planes"]
-                   and a["precision"] == b["precision"] and a["placement"] == "interleaved" and b["placement"] == "uniform"
-                   and a["rmse_display"] < b["rmse_display"])
+                   and a["precision"] == b["precision"] and a["slabs"] == b["slabs"] and a["placement"] == "interleaved"
+                   and b["placement"] == "uniform" and a["rmse_display"] < b["rmse_display"])
         total = sum(1 for a in rows if a["scene"] == name and a["placement"] == "interleaved")
         print(f"{name}: interleaved below uniform (4x4) in {wins} of {total} cases")
     try:
@@ -107,7 +117,8 @@ def main():
         sel = [r for r in rows if r["scene"] == name]
         for r in sel:
             ax.scatter(r["seconds"] * 1e3, r["rmse_display"], marker=marks[r["precision"]],
-                       color="tab:orange" if r["placement"] == "interleaved" else "tab:blue", s=22, alpha=0.8)
+                       color="tab:orange" if r["placement"] == "interleaved" else "tab:blue", s=22, alpha=0.8,
+                       facecolors="none" if r["slabs"] == "midpoint" else None)
         front = pareto([(r["seconds"], r["rmse_display"]) for r in sel])
         fr = sorted((sel[i] for i in front), key=lambda r: r["seconds"])
         ax.plot([r["seconds"] * 1e3 for r in fr], [r["rmse_display"] for r in fr], "k--", lw=1, label="Pareto front")
@@ -123,6 +134,7 @@ def main():
     handles = [Line2D([], [], marker=m, ls="", color="k", label=p) for p, m in marks.items()]
     handles += [Line2D([], [], marker="o", ls="", color="tab:blue", label="uniform"),
                 Line2D([], [], marker="o", ls="", color="tab:orange", label="interleaved"),
+                Line2D([], [], marker="o", ls="", color="k", markerfacecolor="none", label="point-sampled falloff"),
                 Line2D([], [], ls="--", color="k", label="Pareto front")]
     axes[0][0].legend(handles=handles, fontsize=8)
     fig.tight_layout()
