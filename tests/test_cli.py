@@ -35,3 +35,22 @@ def test_unknown_device(tmp_path):
     r = run_cli("render", scene_path("stage_spot"), "-o", str(tmp_path / "a.exr"), "--device", "cuda:7")
     assert r.returncode != 0 and "cuda:7" in r.stderr
     assert not (tmp_path / "a.exr").exists()
+
+
+def test_no_exact_slabs_reaches_the_renderer(tmp_path):
+    # the flag's image is the API's with exact_slabs=False, and differs from the default's
+    import fogvol as fv
+
+    out = {}
+    for flag in ((), ("--no-exact-slabs",)):
+        path = tmp_path / f"l{len(flag)}.exr"
+        r = run_cli("render", scene_path("lantern_omni"), "-o", str(path), "--resolution", "80x45", "--planes", "24",
+                    *flag)
+        assert r.returncode == 0, r.stderr
+        ch = read_exr(str(path))
+        out[bool(flag)] = np.stack([ch["fog." + c] for c in "RGB"], -1)
+    sc = fv.load_scene(scene_path("lantern_omni"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(80, 45)))
+    api = fv.render(sc, planes=24, exact_slabs=False).fog
+    assert np.allclose(out[True], api, rtol=1e-6, atol=1e-9)
+    assert not np.allclose(out[False], out[True], rtol=1e-4)

@@ -77,6 +77,9 @@ def test_a_rerun_redoes_frames_made_otherwise_and_keeps_matching_ones_by_their_h
         fh.write("\n# an edit\n")
     res = render_sequence(scene, [0, 1, 2], pattern, OPTS, workers=1, progress=False)
     assert not any(r.skipped for r in res)
+    # and the slab rule
+    res = render_sequence(scene, [0], pattern, OPTS.replace(exact_slabs=False), workers=1, progress=False)
+    assert not any(r.skipped for r in res)
     # as do the layers written
     res = render_sequence(scene, [0, 1], pattern, OPTS.replace(layers=OPTS.layers[:2]), workers=1, progress=False)
     assert not any(r.skipped for r in res)
