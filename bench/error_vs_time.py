@@ -72,8 +72,11 @@ def main():
             for precision in precisions:
                 for jitter, exact in ((jt, ex) for jt in (False, True) for ex in rules):
                     out = {}
-                    t, _ = median_time(lambda: out.__setitem__("r", R.render(planes=n, precision=precision, jitter=jitter,
-                                                                              exact_slabs=exact)), 1 if args.quick else 3)
+
+                    def frame(n=n, precision=precision, jitter=jitter, exact=exact):
+                        out["r"] = R.render(planes=n, precision=precision, jitter=jitter, exact_slabs=exact)
+
+                    t, _ = median_time(frame, 1 if args.quick else 3)
                     img = out["r"].beauty
                     rows.append(dict(scene=name, planes=n, precision=precision,
                                      placement="interleaved" if jitter else "uniform",

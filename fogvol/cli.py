@@ -100,7 +100,8 @@ def _frame_options(args, scene):
     from .sequence import FrameOptions, parse_layers
 
     return FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
-                        exact_slabs=args.exact_slabs, full=args.full_kernel, resolution=scene.camera.resolution if args.resolution else None,
+                        exact_slabs=args.exact_slabs, full=args.full_kernel,
+                        resolution=scene.camera.resolution if args.resolution else None,
                         device=_device(args.device), threads=args.threads, layers=parse_layers(args.layers, args.half),
                         compression=args.compression, exposure=args.exposure)
 

@@ -13,5 +13,5 @@ from .integrate import ReferenceResult, relative_rmse, render_reference
 from .light import Textures, blocker_f64, clip_superellipse, light_f64, smoothstep
 from .raycast import ShadowMapF64, cast_grid, cube_face, shadow_pcf
 
-__all__ = ["airlight", "airlight_image", "ReferenceResult", "relative_rmse", "render_reference", "Textures", "blocker_f64",
-           "clip_superellipse", "light_f64", "smoothstep", "ShadowMapF64", "cast_grid", "cube_face", "shadow_pcf"]
+__all__ = ["airlight", "airlight_image", "ReferenceResult", "relative_rmse", "render_reference", "Textures",
+           "blocker_f64", "clip_superellipse", "light_f64", "smoothstep", "ShadowMapF64", "cast_grid", "cube_face", "shadow_pcf"]

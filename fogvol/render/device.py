@@ -81,7 +81,7 @@ class LightFrame:
     par_len: float  # |(shearx, sheary, 1)|
     footprint: wp.vec2  # shadow texel footprint: per unit distance, constant (surface normal offset)
     reach: float  # omni: a radius (light space) beyond which the light is exactly 0; else 0
-    fall_h: float  # radial inverse-square light: its falloffdist, the floor of the rays' distance (slab_rule)
+    fall_h: float  # falloffdist: an inverse-square light's floor of a ray's distance (radial_slab)
 
 
 @wp.func(inline=True)

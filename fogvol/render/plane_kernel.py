@@ -7,6 +7,8 @@ volume and in front of the depth buffer, back to front:
     C <- S_k w_k + T C,   T = exp(-sigma_t ds),   w = (1 - T) / sigma_t  (slab-exact in-scatter)
 
 with ds the ray length between planes; the last slab in front of a surface ends at the surface.
+A light that falls off as the inverse square of its distance samples each slab at its
+equiangular middle and weights it by the slab's integral of that falloff (device.radial_slab).
 S_k is the fragment shader's output (fogvol.render.scattering). Blending is fp32 (the frame
 buffer); the shader runs in the scene's precision. The surface the pixel sees is lit by the same
 light function with its normal offset into the shadow map.
@@ -170,8 +172,9 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         # (T, w) of the uniform slabs and of the two that may differ: the first visited may end at
         # the surface, and with interleaved offsets the slabs of planes 0 and count - 1 keep their
         # outer bound (see slab_start). Found here: written in the loop, the compiler evaluates the
-        # exponential for every fragment. A chunk finds only the end slabs it holds (chunk threads repeat their
-        # set-up). As floats: a vector assigned in a branch costs the GPU's compiler registers.
+        # exponential for every fragment. A chunk finds only the end slabs it holds (chunk threads
+        # repeat their set-up). As floats: a vector assigned in a branch costs the GPU's compiler
+        # registers.
         Tw = slab(fr.sigma_t, fr.spacing * lr)
         T_u = Tw[0]
         w_u = Tw[1]
