@@ -31,6 +31,12 @@ from .device import (LightFrame, Split, View, image_plane, interleaved, light_in
                      radial_slab, slab, slab_sample, slab_start, sphere_interval, udiv)
 from .scattering import scattering_functions
 
+# A slab longer than this fraction of its least distance q from an inverse-square light takes the
+# exact rule (device.radial_slab), a shorter one the midpoint rule, whose relative error for 1 / q^2
+# is below (du / q)^2 / 4 = 0.25% there and falls as the planes multiply: lantern_omni's frame
+# 1.66x the midpoint rule's with the exact rule everywhere, 1.02x so (640x360, 128 planes, CPU)
+RADIAL_SPAN = 0.1
+
 
 def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions,
                  radial: bool = False):
@@ -250,11 +256,17 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             if wp.static(equi):
                 s = slab_sample(bounds, k, j)
             if wp.static(radial):
+                # (see RADIAL_SPAN)
                 u_a = lr * (slab_start(bounds, k, j) - s_c)
-                sw = radial_slab(u_a, u_next, h, fr.sigma_t)
+                du = u_next - u_a
+                u_near = wp.min(u_a * u_a, u_next * u_next)
+                if u_a <= 0.0 and u_next >= 0.0:
+                    u_near = 0.0
+                if du * du > wp.static(RADIAL_SPAN * RADIAL_SPAN) * (h * h + u_near):
+                    sw = radial_slab(u_a, u_next, h, fr.sigma_t)
+                    s = s_c + sw[0] / lr
+                    w = sw[1]
                 u_next = u_a
-                s = s_c + sw[0] / lr
-                w = sw[1]
             P = fr.origin + s * dl
             E = light(P, lp)
             C = C * T
