@@ -6,6 +6,8 @@ import math
 PRECISIONS = ("fp32", "fp24", "fp16")  # the shader's arithmetic (docs/model.md, "Precision")
 ROUNDINGS = ("nearest", "truncate")  # how fp24 and fp16 round each operation
 PLACEMENTS = ("auto", "uniform", "equiangular")  # how a light's sampling planes are spaced
+FOG_SCALES = (1.0, 0.5, 0.25)  # the fog's resolution against the output's (fogvol.render.resample)
+MAX_AA = 4  # samples per output pixel along each axis
 
 LOG2E = 1.0 / math.log(2.0)
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields as dc_fields
 import numpy as np
 
 from . import fields as F
-from .constants import PLACEMENTS, PRECISIONS, ROUNDINGS
+from .constants import FOG_SCALES, MAX_AA, PLACEMENTS, PRECISIONS, ROUNDINGS
 from .animation import Animation, key_values, parse_animation, split_tracks
 from .errors import FieldError, FogvolError, show
 from .light import Blocker, ShadowMap, Uberlight
@@ -271,6 +271,8 @@ class RenderSettings:
     jitter: bool = False  # per-pixel interleaved plane offsets (trades banding for fine noise)
     placement: str = "auto"  # "uniform", "equiangular" (planes crowd at the light) or "auto" (per light)
     exact_slabs: bool = True  # slabs integrate a radial light's inverse-square falloff exactly (docs/model.md)
+    fog_scale: float = 1.0  # the planes shaded at 1, 1/2 or 1/4 of the output resolution, then upsampled
+    aa: int = 1  # N: N x N primary rays, surfaces and depth per pixel (anti-aliasing), 1..4
     background: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
@@ -280,6 +282,10 @@ class RenderSettings:
         self.jitter = F.boolean("jitter", self.jitter)
         self.placement = F.choice("placement", self.placement, PLACEMENTS)
         self.exact_slabs = F.boolean("exact_slabs", self.exact_slabs)
+        self.fog_scale = F.real("fog_scale", self.fog_scale, 0.0, 1.0)
+        if self.fog_scale not in FOG_SCALES:
+            raise FieldError("fog_scale", self.fog_scale, "must be 1, 0.5 or 0.25")
+        self.aa = F.integer("aa", self.aa, 1, MAX_AA)
         self.background = F.color("background", self.background, F.BIG)
 
     def replace(self, **changes) -> "RenderSettings":

@@ -54,3 +54,16 @@ def test_no_exact_slabs_reaches_the_renderer(tmp_path):
     api = fv.render(sc, planes=24, exact_slabs=False).fog
     assert np.allclose(out[True], api, rtol=1e-6, atol=1e-9)
     assert not np.allclose(out[False], out[True], rtol=1e-4)
+
+
+def test_aa_and_fog_scale_flags(tmp_path):
+    out = tmp_path / "a.exr"
+    r = run_cli("render", scene_path("stage_spot"), "-o", str(out), "--resolution", "64x36", "--planes", "16",
+                "--aa", "2", "--fog-scale", "0.5")
+    assert r.returncode == 0, r.stderr
+    ch = read_exr(str(out))
+    assert ch["R"].shape == (36, 64) and np.all(np.isfinite(ch["R"])) and ch["fog.R"].max() > 0
+    for flag, value, field in (("--aa", "5", "--aa"), ("--fog-scale", "0.3", "--fog-scale")):
+        r = run_cli("render", scene_path("stage_spot"), "-o", str(tmp_path / "b.exr"), flag, value)
+        assert r.returncode != 0 and field in r.stderr and value in r.stderr
+        assert not (tmp_path / "b.exr").exists()

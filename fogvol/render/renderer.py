@@ -26,6 +26,7 @@ from ..shadow import build_shadow_map
 from .device import View
 from .kernels import add_partials, composite, primary_rays
 from .keys import SceneKeys
+from .resample import combine, split_scenes
 from .result import LightStats, RenderResult
 from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights
 from .values import make_split, make_view
@@ -142,6 +143,7 @@ class Renderer:
         self._last_setups: list = []
         self._compile_seconds = 0.0
         self.counters = RendererCounters()
+        self._split: dict = {}  # the surfaces' and the fog's Renderers of a split frame
         self._build_meshes(scene)
 
     # -- scene ---------------------------------------------------------------------------------
@@ -178,6 +180,9 @@ class Renderer:
     def close(self):
         self._memo = None
         self.bands.close()
+        for r in self._split.values():
+            r.close()
+        self._split.clear()
 
     def light_setups(self) -> list:
         """The LightSetup of each of the scene's lights in the last frame (None where not seen)."""
@@ -251,18 +256,20 @@ class Renderer:
         return place_lights(self.scene.lights, self.scene.camera, self._view(), depth, fs.planes, fs.placement,
                             self.device, rows=rows)
 
-    def _settings(self, planes, precision, rounding, jitter, placement, exact_slabs, stats, full) -> FrameSettings:
+    def _settings(self, planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale=None,
+                  aa=None) -> FrameSettings:
         """The frame's settings: the scene's [render] table overridden by render()'s arguments,
         which are validated exactly as the table is."""
         given = dict(planes=planes, precision=precision, rounding=rounding, jitter=jitter, placement=placement,
-                     exact_slabs=exact_slabs)
+                     exact_slabs=exact_slabs, fog_scale=fog_scale, aa=aa)
         try:
             rs = self.scene.render.replace(**{k: v for k, v in given.items() if v is not None})
             stats, full = boolean("stats", stats), boolean("full", full)
         except FieldError as e:
             raise FogvolError(e.reason, field=f"Renderer.render({e.field})", value=e.value) from None
         return FrameSettings(planes=rs.planes, precision=rs.precision, rounding=rs.rounding, jitter=rs.jitter,
-                             placement=rs.placement, exact_slabs=rs.exact_slabs, stats=stats, full=full)
+                             placement=rs.placement, exact_slabs=rs.exact_slabs, fog_scale=rs.fog_scale, aa=rs.aa,
+                             stats=stats, full=full)
 
     def _setups(self, depth, fs: FrameSettings, keys: FrameKeys, before_place=None) -> list:
         """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
@@ -354,16 +361,20 @@ class Renderer:
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
                jitter: bool | None = None, placement: str | None = None, exact_slabs: bool | None = None,
-               stats: bool = False, full: bool = False, to_host: bool = True) -> RenderResult:
+               fog_scale: float | None = None, aa: int | None = None, stats: bool = False, full: bool = False,
+               to_host: bool = True) -> RenderResult:
         """Render one frame. The arguments override the scene's [render] table (None: the table's)
-        and are checked as it is. ``stats`` adds per-plane fragment counters (a kernel variant);
+        and are checked as it is; ``fog_scale`` below 1 or ``aa`` above 1 make the frame from two
+        Renderers kept by this one (fogvol.render.resample). ``stats`` adds per-plane fragment counters (a kernel variant);
         ``full`` forces every light through the kernel with all features compiled in;
         ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished; on a
         GPU they are the Renderer's own buffers, overwritten by its next frame, and on either device
         the depth layer is the one the next frames reuse while the camera and meshes stay."""
         t0 = time.perf_counter()
         self._compile_seconds = 0.0
-        fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full)
+        fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale, aa)
+        if fs.fog_scale != 1.0 or fs.aa != 1:
+            return self._render_split(t0, fs, to_host)
         sc = self.scene
         keys = FrameKeys(camera=self.keys(sc.camera), medium=self.keys(sc.medium),
                          lights=tuple(map(self.keys, sc.lights)))
@@ -472,6 +483,26 @@ class Renderer:
         else:
             self._memo = None
         return self._result(t0, b.outputs(), to_host, fs, light_stats)
+
+    def _render_split(self, t0, fs: FrameSettings, to_host: bool) -> RenderResult:
+        """A frame whose fog is shaded at fs.fog_scale of the output resolution and whose surfaces
+        at fs.aa x fs.aa samples per pixel (fogvol.render.resample)."""
+        scenes = dict(zip(("surface", "fog"), split_scenes(self.scene, fs.fog_scale, fs.aa)))
+        frames = {}
+        for part, sc in scenes.items():
+            r = self._split.get(part)
+            if r is None:
+                r = self._split[part] = Renderer(sc, device=self.device.alias, threads=self.threads,
+                                                 reuse_shadow_maps=self.reuse_shadow_maps, options=self.options)
+            else:
+                r.set_scene(sc)
+            frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
+                                    placement=fs.placement, exact_slabs=fs.exact_slabs, stats=fs.stats and part == "fog",
+                                    full=fs.full, to_host=False)
+            self._compile_seconds += r._compile_seconds
+        out = combine(frames["fog"], frames["surface"], self.scene.camera.resolution, fs.aa, self.device, self.bands)
+        layers = (out.beauty, out.fog, out.surface, out.depth, out.fill, out.shaded)
+        return self._result(t0, layers, to_host, fs, frames["fog"].lights, kept=False)
 
     def _frame_buffers(self, W: int, H: int) -> FrameBuffers:
         """The replay path's frame buffers, kept between frames (and the launches that write them)."""

@@ -31,6 +31,8 @@ class FrameSettings:
     jitter: bool
     placement: str
     exact_slabs: bool = True
+    fog_scale: float = 1.0
+    aa: int = 1
     stats: bool = False
     full: bool = False
 

@@ -63,6 +63,8 @@ class FrameOptions:
     rounding: str | None = None
     jitter: bool = False
     exact_slabs: bool | None = None
+    fog_scale: float | None = None
+    aa: int | None = None
     full: bool = False  # the kernel with every feature compiled in
     resolution: tuple | None = None
     device: str = "cpu"
@@ -143,7 +145,8 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
     from .. import __version__
 
     rs = scene.render.replace(**{k: v for k, v in (("planes", opts.planes), ("precision", opts.precision),
-                                                   ("rounding", opts.rounding), ("exact_slabs", opts.exact_slabs))
+                                                   ("rounding", opts.rounding), ("exact_slabs", opts.exact_slabs),
+                                                   ("fog_scale", opts.fog_scale), ("aa", opts.aa))
                                 if v is not None})
     res = tuple(opts.resolution) if opts.resolution is not None else scene.camera.resolution
     h = hashlib.sha256()
@@ -151,7 +154,7 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
         h.update(f"{os.path.basename(path)}:{_file_digest(path)};".encode())
     settings = dict(resolution=res, planes=rs.planes, precision=rs.precision, rounding=rs.rounding,
                     jitter=bool(opts.jitter or rs.jitter), placement=rs.placement, exact_slabs=rs.exact_slabs,
-                    full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
+                    fog_scale=rs.fog_scale, aa=rs.aa, full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
     h.update(repr(sorted(settings.items())).encode())
     return h.hexdigest()
 

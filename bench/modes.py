@@ -1,0 +1,64 @@
+"""What fog_scale and aa cost and change: each default scene at 640x360 / 128 planes, plain and
+with fog_scale 0.5 and 0.25 and aa 2, on this machine's CPU (or --device).
+
+    python bench/modes.py [--device cpu] [--planes 128] [--repeats 3]
+
+Frame time: the median of ``repeats`` frames after a warm-up, the modes taken in turns, each by
+a Renderer of its own (as a sequence renders one mode throughout). Error:
+the fog's relative RMSE (per pixel / after a 4x4 box filter) against the plain frame at 4x the
+planes; for aa it is the resolved image against the point-sampled one, so it measures what the
+anti-aliasing changes, not an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from _common import SCENES, Table, scene_path
+
+import fogvol as fv
+from fogvol.reference import relative_rmse
+from fogvol.render import Renderer
+
+MODES = {"plain": {}, "fog_scale 0.5": dict(fog_scale=0.5), "fog_scale 0.25": dict(fog_scale=0.25), "aa 2": dict(aa=2)}
+
+
+def box4(img):
+    h, w = img.shape[0] // 4 * 4, img.shape[1] // 4 * 4
+    return img[:h, :w].reshape(h // 4, 4, w // 4, 4, -1).mean(axis=(1, 3))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--planes", type=int, default=128)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 14, 8, 8, 18],
+                title=f"640x360 / {args.planes} planes on {args.device}")
+    for name in SCENES:
+        sc = fv.load_scene(scene_path(name))
+        Rs = {m: Renderer(sc, device=args.device) for m in MODES}
+        truth = Rs["plain"].render(planes=4 * args.planes).fog
+        times = {m: [] for m in MODES}
+        fogs = {}
+        for m, kw in MODES.items():
+            fogs[m] = Rs[m].render(planes=args.planes, **kw).fog  # warm-up: kernels, shadow maps
+        for _ in range(args.repeats):
+            for m, kw in MODES.items():
+                t = time.perf_counter()
+                Rs[m].render(planes=args.planes, **kw)
+                times[m].append(time.perf_counter() - t)
+        base = statistics.median(times["plain"])
+        for m in MODES:
+            t = statistics.median(times[m])
+            e, e4 = relative_rmse(fogs[m], truth), relative_rmse(box4(fogs[m]), box4(truth))
+            tab.row(name, m, f"{t * 1e3:.0f}", f"{t / base:.2f}", f"{100 * e:.2f} / {100 * e4:.2f}")
+        for R in Rs.values():
+            R.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""Fog at a reduced resolution and anti-aliasing (fogvol.render.resample): the depth-guided
+upsampling never mixes across a depth edge, the resolve is a box filter with the nearest depth,
+aa=N is the N-times-larger frame resolved, and the fog converges to the closed form."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+import fogvol as fv
+from fogvol.launch import Bands
+from fogvol.reference import airlight_image, relative_rmse
+from fogvol.render import Renderer
+from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, resolve_samples, spread_counts
+from test_airlight import beside_the_rays
+from conftest import scene_path
+
+
+def _upsample(fog_lo, depth_lo, depth_hi, nearest=0):
+    out = wp.empty(depth_hi.shape, dtype=wp.vec3, device="cpu")
+    wp.launch(joint_upsample, dim=depth_hi.shape, inputs=[0, wp.array(fog_lo, dtype=wp.vec3, device="cpu"),
+                                                          wp.array(depth_lo, dtype=float, device="cpu"),
+                                                          wp.array(depth_hi, dtype=float, device="cpu"), DEPTH_SIGMA,
+                                                          nearest, out], device="cpu")
+    return out.numpy()
+
+
+def test_upsampling_never_mixes_across_a_depth_edge():
+    # a near wall (depth 2, fog A) left of a far one (depth 20, fog B), the edge of the full
+    # resolution falling between the low resolution's pixels and off their grid
+    H, W = 12, 16
+    depth_hi = np.where(np.arange(W)[None, :] < 7, 2.0, 20.0).repeat(H, 0).astype(np.float32)
+    depth_lo = depth_hi[1::2, 1::2].copy()  # the low resolution's pixel centres
+    A, B = np.array([0.3, 0.2, 0.1]), np.array([0.01, 0.05, 0.02])
+    fog_lo = np.where((depth_lo < 10)[..., None], A, B).astype(np.float32)
+    want = np.where((depth_hi < 10)[..., None], A, B)
+    for nearest in (0, 1):
+        assert np.allclose(_upsample(fog_lo, depth_lo, depth_hi, nearest), want, rtol=1e-6, atol=0)
+
+
+def test_upsampling_is_bilinear_where_the_depth_is_flat():
+    rng = np.random.default_rng(3)
+    fog_lo = rng.random((5, 7, 3)).astype(np.float32)
+    up = _upsample(fog_lo, np.ones((5, 7), np.float32), np.ones((10, 14), np.float32))
+    # pixel (y, x) of the doubled grid sits at (y + 0.5) / 2 - 0.5 of the original
+    y, x = 4, 9
+    u, v = (x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5
+    x0, y0, fx, fy = int(np.floor(u)), int(np.floor(v)), u - np.floor(u), v - np.floor(v)
+    want = ((1 - fx) * (1 - fy) * fog_lo[y0, x0] + fx * (1 - fy) * fog_lo[y0, x0 + 1]
+            + (1 - fx) * fy * fog_lo[y0 + 1, x0] + fx * fy * fog_lo[y0 + 1, x0 + 1])
+    assert np.allclose(up[y, x], want, rtol=1e-5)
+
+
+def test_resolve_is_the_box_mean_and_the_nearest_depth():
+    rng = np.random.default_rng(1)
+    n, H, W = 3, 4, 5
+    hi = [rng.random((H * n, W * n, 3)).astype(np.float32) for _ in range(3)]
+    depth = (1 + 10 * rng.random((H * n, W * n))).astype(np.float32)
+    out = [wp.empty((H, W), dtype=t, device="cpu") for t in (wp.vec3, wp.vec3, wp.vec3, float)]
+    args = [wp.array(a, dtype=wp.vec3, device="cpu") for a in hi] + [wp.array(depth, dtype=float, device="cpu")]
+    wp.launch(resolve_samples, dim=(H, W), inputs=[0, n] + args + out, device="cpu")
+
+    def box(a):
+        return a.reshape(H, n, W, n, -1).mean(axis=(1, 3))
+
+    fog, surf, beauty, d = (o.numpy() for o in out)
+    assert np.allclose(fog, box(hi[0]), rtol=1e-5) and np.allclose(surf, box(hi[1]), rtol=1e-5)
+    assert np.allclose(beauty, box(hi[2] + hi[0]), rtol=1e-5)  # the surfaces' beauty plus the fog
+    assert np.array_equal(d, depth.reshape(H, n, W, n).min(axis=(1, 3)))
+
+
+def test_cost_layers_keep_the_frames_fragments():
+    fill_lo = np.arange(12, dtype=np.float32).reshape(3, 4)
+    out = [wp.empty((6, 8), dtype=float, device="cpu") for _ in range(2)]
+    lo = wp.array(fill_lo, dtype=float, device="cpu")
+    wp.launch(spread_counts, dim=(6, 8), inputs=[0, lo, lo] + out, device="cpu")
+    assert out[0].numpy().sum() == pytest.approx(fill_lo.sum())
+    assert np.allclose(out[0].numpy(), np.kron(fill_lo, np.ones((2, 2))) / 4)
+
+
+def test_aa_is_the_larger_frame_resolved():
+    # surfaces, depth and beauty of aa=2 are those of the frame at twice the resolution, box
+    # filtered (depth: the nearest); its fog is shaded once per output pixel
+    sc = fv.load_scene(scene_path("stage_spot"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)))
+    big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(96, 54)))).render(planes=32)
+    R = Renderer(sc)
+    aa = R.render(planes=32, aa=2)
+    plain = R.render(planes=32)
+
+    def box(a):
+        return a.reshape(27, 2, 48, 2, *a.shape[2:]).mean(axis=(1, 3))
+
+    assert np.allclose(aa.surface, box(big.surface), rtol=1e-5, atol=1e-7)
+    assert np.array_equal(aa.depth, big.depth.reshape(27, 2, 48, 2).min(axis=(1, 3)))
+    assert aa.fragments_shaded == pytest.approx(plain.fragments_shaded, rel=1e-6)
+    assert relative_rmse(aa.beauty - aa.fog, box(big.surface)) < 1e-5  # beauty = fog + surfaces
+    # fog away from the silhouettes is the plain frame's fog (shaded at the output resolution,
+    # taken by the samples of each pixel as they are)
+    flat = np.abs(box(big.depth) - aa.depth) < 1e-3 * aa.depth
+    assert np.array_equal(aa.fog[flat], plain.fog[flat])
+
+
+@pytest.mark.parametrize("fog_scale", [0.5, 0.25])
+def test_reduced_fog_converges_to_the_closed_form(fog_scale):
+    # a smooth fog (the omni light beside the view rays, no meshes): the upsampled fog tends to the
+    # closed-form airlight as planes grow, to within what its resolution can hold
+    # (pixels more than 8 px from the light's image: its peak is narrower than a fog pixel)
+    sc = beside_the_rays(100.0)
+    truth = airlight_image(sc)
+    yy, xx = np.mgrid[0:128, 0:128] + 0.5
+    away = np.hypot(xx - 50.14, yy - 55.69) > 8.0  # the light's image (test_airlight.light_image_mask)
+    R = Renderer(sc)
+    err = [relative_rmse(R.render(planes=n, fog_scale=fog_scale).fog[away], truth[away]) for n in (8, 32, 128)]
+    assert err[2] < err[1] < err[0], err
+    assert err[2] < {0.5: 0.005, 0.25: 0.015}[fog_scale], err
+
+
+@pytest.mark.parametrize("precision", ["fp24", "fp16"])
+@pytest.mark.parametrize("mode", [dict(fog_scale=0.5), dict(fog_scale=0.25), dict(aa=2), dict(aa=3, fog_scale=0.5)])
+def test_every_mode_is_finite_in_every_precision(precision, mode):
+    sc = fv.load_scene(scene_path("lantern_omni"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(40, 24)))
+    r = Renderer(sc).render(planes=16, precision=precision, **mode)
+    for layer in (r.beauty, r.fog, r.surface, r.depth, r.fill, r.shaded):
+        assert np.all(np.isfinite(layer))
+    assert r.beauty.shape == (24, 40, 3) and r.fog.max() > 0
+
+
+def test_bad_modes_name_the_field():
+    sc = fv.load_scene(scene_path("stage_spot"))
+    with pytest.raises(fv.FogvolError, match="fog_scale"):
+        Renderer(sc).render(fog_scale=0.3)
+    with pytest.raises(fv.FogvolError, match="aa"):
+        Renderer(sc).render(aa=0)
