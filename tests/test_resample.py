@@ -132,3 +132,6 @@ def test_bad_modes_name_the_field():
         Renderer(sc).render(fog_scale=0.3)
     with pytest.raises(fv.FogvolError, match="aa"):
         Renderer(sc).render(aa=0)
+    big = sc.replace(camera=sc.camera.replace(resolution=(8000, 4000)))
+    with pytest.raises(fv.FogvolError, match=r"aa = 4: 8000x4000 pixels x 4x4 samples"):
+        Renderer(big).render(aa=4, planes=1)

@@ -29,6 +29,18 @@ def test_default_workers_one_process_per_core_on_a_cpu():
     assert default_workers("cuda:0", 100) == 1  # one GPU: one renderer, in this process
 
 
+def _workers_in_a_pool(_):
+    return default_workers("cpu", 100)
+
+
+def test_a_pool_worker_renders_in_process():
+    # a multiprocessing pool's workers are daemonic and may not start a cluster's processes
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.map(_workers_in_a_pool, [0]) == [1]
+
+
 @pytest.mark.skipif(cores() < 2, reason="a default cluster needs two cores")
 def test_the_default_renders_on_a_local_cluster_without_a_dashboard(tmp_path):
     res = render_sequence(SWEEP, [0, 1, 2], str(tmp_path / "f_####.exr"), OPTS, progress=False)

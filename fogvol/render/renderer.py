@@ -487,7 +487,12 @@ class Renderer:
     def _render_split(self, t0, fs: FrameSettings, to_host: bool) -> RenderResult:
         """A frame whose fog is shaded at fs.fog_scale of the output resolution and whose surfaces
         at fs.aa x fs.aa samples per pixel (fogvol.render.resample)."""
-        scenes = dict(zip(("surface", "fog"), split_scenes(self.scene, fs.fog_scale, fs.aa)))
+        try:
+            scenes = dict(zip(("surface", "fog"), split_scenes(self.scene, fs.fog_scale, fs.aa)))
+        except FieldError as e:  # the samples' resolution is past the limits
+            W, H = self.scene.camera.resolution
+            raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
+                              value=fs.aa) from None
         frames = {}
         for part, sc in scenes.items():
             r = self._split.get(part)

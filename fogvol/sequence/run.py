@@ -25,8 +25,11 @@ def cores() -> int:
 def default_workers(device: str, frames: int) -> int:
     """Without --workers: one single-threaded Dask worker process per core on a CPU (Warp runs a
     CPU launch on one thread: processes are where a multi-core machine gets its speed), one
-    renderer in this process on a GPU; in process too for a single frame or a single core."""
-    if device.startswith("cuda"):
+    renderer in this process on a GPU; in process too for a single frame or a single core, and
+    in a daemonic process (a multiprocessing pool's worker), which may not start processes."""
+    import multiprocessing
+
+    if device.startswith("cuda") or multiprocessing.current_process().daemon:
         return 1
     return max(1, min(cores(), frames))
 
