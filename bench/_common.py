@@ -17,6 +17,13 @@ def scene_path(name: str) -> str:
     return os.path.join(ROOT, "scenes", name + ".toml")
 
 
+def box4(img):
+    """The image box-filtered 4x4 (as a viewer averages interleaved planes), rows and columns past
+    a multiple of 4 dropped."""
+    h, w = img.shape[0] // 4 * 4, img.shape[1] // 4 * 4
+    return img[:h, :w].reshape(h // 4, 4, w // 4, 4, -1).mean(axis=(1, 3))
+
+
 def median_time(fn, repeats: int = 5, warmup: int = 1):
     """Median wall time of fn() over ``repeats`` runs after ``warmup`` runs (which compile kernels)."""
     for _ in range(warmup):

@@ -19,18 +19,13 @@ import argparse
 import dataclasses
 import json
 
-from _common import Table, scene_path
+from _common import Table, box4, scene_path
 
 import fogvol as fv
 from fogvol.reference import relative_rmse, render_reference
 from fogvol.render import Renderer
 
 SCENES = ["dusty_room", "stage_spot", "lantern_omni", "sun_sweep"]
-
-
-def box4(img):
-    h, w = img.shape[0] // 4 * 4, img.shape[1] // 4 * 4
-    return img[:h, :w].reshape(h // 4, 4, w // 4, 4, -1).mean(axis=(1, 3))
 
 
 def load(name: str) -> fv.Scene:

@@ -20,7 +20,7 @@ import csv
 import os
 
 
-from _common import ROOT, median_time, scene_path, table
+from _common import ROOT, box4, median_time, scene_path, table
 
 import fogvol as fv
 from fogvol.reference import relative_rmse, render_reference
@@ -29,12 +29,6 @@ from fogvol.render.setup import inverse_square
 from fogvol.scene import resolution
 
 SCENES = ["dusty_room", "stage_spot", "lantern_omni", "sun_sweep"]
-
-
-def box4(img):
-    h, w = img.shape[0] // 4 * 4, img.shape[1] // 4 * 4
-    x = img[:h, :w]
-    return x.reshape(h // 4, 4, w // 4, 4, -1).mean(axis=(1, 3))
 
 
 def pareto(points):

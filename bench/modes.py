@@ -16,18 +16,13 @@ import argparse
 import statistics
 import time
 
-from _common import SCENES, Table, scene_path
+from _common import SCENES, Table, box4, scene_path
 
 import fogvol as fv
 from fogvol.reference import relative_rmse
 from fogvol.render import Renderer
 
 MODES = {"plain": {}, "fog_scale 0.5": dict(fog_scale=0.5), "fog_scale 0.25": dict(fog_scale=0.25), "aa 2": dict(aa=2)}
-
-
-def box4(img):
-    h, w = img.shape[0] // 4 * 4, img.shape[1] // 4 * 4
-    return img[:h, :w].reshape(h // 4, 4, w // 4, 4, -1).mean(axis=(1, 3))
 
 
 def main():
