@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fogvol as fv
-from fogvol.reference import airlight, render_reference, relative_rmse
+from fogvol.reference import airlight_image, away_from_light, beside_the_rays, render_reference, relative_rmse
 from fogvol.render import Renderer
 
 CONFIGS = [  # (sigma_s, sigma_a, light position, intensity)
@@ -16,22 +16,6 @@ CONFIGS = [  # (sigma_s, sigma_a, light position, intensity)
     (0.05, 0.02, (-2.0, 1.0, -8.0), 20.0),
     (0.8, 0.2, (0.5, -0.5, -2.5), 1.0),
 ]
-
-
-def analytic_image(scene, I0):
-    cam = scene.camera
-    light = scene.lights[0]
-    dirs = cam.pixel_directions()
-    lr = np.linalg.norm(dirs, axis=-1)
-    unit = dirs / lr[..., None]
-    to_light = np.asarray(light.position) - np.asarray(cam.position)
-    D = np.linalg.norm(to_light)
-    gamma = np.arccos(np.clip(unit @ (to_light / D), -1, 1))
-    med = scene.medium
-    # no surfaces: every ray runs from the near plane to the far plane
-    L = (airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.far * lr)
-         - airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.near * lr))
-    return np.repeat(L[..., None], 3, axis=-1)
 
 
 def omni_scene(sigma_s, sigma_a, pos, I0, res=(48, 27)):
@@ -56,41 +40,25 @@ def test_special_function_by_hand():
 def test_reference_matches_the_closed_form(cfg):
     sc = omni_scene(*cfg, res=(32, 18))
     ref = render_reference(sc, samples=1024)
-    assert relative_rmse(ref.fog, analytic_image(sc, cfg[3])) < 1e-4
+    assert relative_rmse(ref.fog, airlight_image(sc)) < 1e-4
 
 
 @pytest.mark.parametrize("cfg", CONFIGS)
 def test_renderer_within_one_percent_at_256_planes(cfg):
     sc = omni_scene(*cfg)
     r = Renderer(sc).render(planes=256)
-    assert relative_rmse(r.fog, analytic_image(sc, cfg[3])) < 0.01
+    assert relative_rmse(r.fog, airlight_image(sc)) < 0.01
 
 
-# The omni light beside the view rays (bench/omni_convergence.py): a 10 W/sr point at (0.5, 0.3, 4)
-# seen from the origin, its 1/r^2 peak sampled by whichever planes fall near it unless each slab
-# integrates the inverse square
-def beside_the_rays(far):
-    fd = 1e-3
-    light = fv.Uberlight(type="omni", position=(0.5, 0.3, 4.0), intensity=10.0 / fd**2, falloff=2.0, falloffdist=fd,
-                         maxintensity=10.0 / fd**2, cuton=0.0, shadow=fv.ShadowMap(enabled=False))
-    cam = fv.Camera(position=(0, 0, 0), look_at=(0, 0, 1), fov=60, resolution=(128, 128), near=0.001, far=far)
-    return fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.04, sigma_a=0.01), lights=[light])
-
-
-def light_image_mask(scene):
-    # pixels more than 2 px from the light's image: (0.5, 0.3) / 4 over tan(30 deg), at 128 px
-    t = math.tan(math.radians(30.0))
-    x = (-0.5 / 4.0 / t + 1) * 64  # the camera looks down +z with +y up: world +x is image left
-    y = (1 - 0.3 / 4.0 / t) * 64
-    yy, xx = np.mgrid[0:128, 0:128] + 0.5
-    return np.hypot(xx - x, yy - y) > 2.0
+# The omni light beside the view rays (fogvol.reference.beside_the_rays): its 1/r^2 peak sampled by
+# whichever planes fall near it unless each slab integrates the inverse square
 
 
 @pytest.mark.parametrize("far, planes", [(100.0, 32), (1000.0, 64)])
 def test_omni_beside_the_rays_converges_with_every_doubling(far, planes):
     sc = beside_the_rays(far)
-    truth = fv.reference.airlight_image(sc)
-    mask = light_image_mask(sc)
+    truth = airlight_image(sc)
+    mask = away_from_light(sc, 2.0)
     R = Renderer(sc)
     away, every = [], []
     for n in (16, 32, 64, 128, 256):
@@ -106,7 +74,7 @@ def test_midpoint_slabs_miss_the_peak():
     # the point-sampled rule on the same case: the error the exact slabs remove (a test that the
     # switch switches, and that the case is hard)
     sc = beside_the_rays(100.0)
-    truth = fv.reference.airlight_image(sc)
+    truth = airlight_image(sc)
     fog = Renderer(sc).render(planes=32, exact_slabs=False).fog
     assert relative_rmse(fog, truth) > 0.1
 

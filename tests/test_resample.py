@@ -8,10 +8,9 @@ import warp as wp
 
 import fogvol as fv
 from fogvol.launch import Bands
-from fogvol.reference import airlight_image, relative_rmse
+from fogvol.reference import airlight_image, away_from_light, beside_the_rays, relative_rmse
 from fogvol.render import Renderer
 from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, resolve_samples, spread_counts
-from test_airlight import beside_the_rays
 from conftest import scene_path
 
 
@@ -107,8 +106,7 @@ def test_reduced_fog_converges_to_the_closed_form(fog_scale):
     # (pixels more than 8 px from the light's image: its peak is narrower than a fog pixel)
     sc = beside_the_rays(100.0)
     truth = airlight_image(sc)
-    yy, xx = np.mgrid[0:128, 0:128] + 0.5
-    away = np.hypot(xx - 50.14, yy - 55.69) > 8.0  # the light's image (test_airlight.light_image_mask)
+    away = away_from_light(sc, 8.0)
     R = Renderer(sc)
     err = [relative_rmse(R.render(planes=n, fog_scale=fog_scale).fog[away], truth[away]) for n in (8, 32, 128)]
     assert err[2] < err[1] < err[0], err
@@ -132,6 +130,6 @@ def test_bad_modes_name_the_field():
         Renderer(sc).render(fog_scale=0.3)
     with pytest.raises(fv.FogvolError, match="aa"):
         Renderer(sc).render(aa=0)
-    big = sc.replace(camera=sc.camera.replace(resolution=(8000, 4000)))
-    with pytest.raises(fv.FogvolError, match=r"aa = 4: 8000x4000 pixels x 4x4 samples"):
-        Renderer(big).render(aa=4, planes=1)
+    wide = sc.replace(camera=sc.camera.replace(resolution=(5000, 60)))  # 20000 samples across: past 16384
+    with pytest.raises(fv.FogvolError, match=r"aa = 4: 5000x60 pixels x 4x4 samples"):
+        Renderer(wide).render(aa=4, planes=1)

@@ -7,6 +7,9 @@ import math
 
 import numpy as np
 
+from ..light import ShadowMap, Uberlight
+from ..scene import Camera, Medium, Scene
+
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
 
 
@@ -54,3 +57,29 @@ def airlight_image(scene) -> np.ndarray:
     L = (airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.far * lr)
          - airlight(I0, med.sigma_s, med.sigma_t, D, gamma, cam.near * lr))
     return np.repeat(L[..., None], 3, axis=-1) * np.asarray(light.color, np.float64)
+
+
+def beside_the_rays(far: float, resolution: int = 128):
+    """The hard case for plane placement: camera at the origin looking down +z (60 degrees,
+    near 1 mm), a medium of sigma_t 0.05/m with albedo 0.8, and a point light of 10 W/sr
+    (inverse square beyond 1 mm, no window, no shadow map) at (0.5, 0.3, 4.0), 0.58 m from the
+    view axis: the rays near its image pass it closer than a slab is long."""
+    fd = 1e-3
+    light = Uberlight(type="omni", position=(0.5, 0.3, 4.0), intensity=10.0 / fd**2, falloff=2.0, falloffdist=fd,
+                      maxintensity=10.0 / fd**2, cuton=0.0, shadow=ShadowMap(enabled=False))
+    cam = Camera(position=(0, 0, 0), look_at=(0, 0, 1), fov=60, resolution=(resolution, resolution), near=0.001,
+                 far=far)
+    return Scene(camera=cam, medium=Medium(sigma_s=0.04, sigma_a=0.01), lights=[light])
+
+
+def away_from_light(scene, px: float) -> np.ndarray:
+    """(H, W) mask of the pixels whose centre lies more than ``px`` pixels from the image of the
+    scene's first light."""
+    cam = scene.camera
+    W, H = cam.resolution
+    p = np.linalg.inv(cam.to_world) @ np.array([*scene.lights[0].position, 1.0])
+    t = cam.tan_half_fov
+    x = (p[0] / -p[2] / (t * W / H) + 1) * 0.5 * W
+    y = (1 - p[1] / -p[2] / t) * 0.5 * H
+    yy, xx = np.mgrid[0:H, 0:W] + 0.5
+    return np.hypot(xx - x, yy - y) > px
