@@ -4,7 +4,9 @@
 
 * dusty_room.png, stage_spot.png, lantern_omni.png: the default scenes at their own settings;
 * planes.png: sun_sweep's last frame at 320x180, the shaft on the right, side by side at
-  32 uniform planes, 32 jittered planes and 512 planes (the slab staircase and its dither).
+  32 uniform planes, 32 jittered planes and 512 planes (the slab staircase and its dither);
+* modes.png: the same frame's shaft at its own 640x360: 128 planes (the default), 32 jittered
+  planes, 128 planes with aa 2, and the float64 reference (fogvol.reference, 512 samples a ray).
 """
 
 from __future__ import annotations
@@ -51,6 +53,23 @@ def planes_strip(path: str):
     strip(images, [c[2] for c in cases], exposure, crop=(150, 20, 290, 170)).save(path)
 
 
+def modes_strip(path: str):
+    from fogvol.reference import render_reference
+
+    sc = fv.load_scene(scene_path("sun_sweep"))
+    sc = sc.frame(sc.animation.frames[-1])
+    R = fv.Renderer(sc)
+    cases = [(dict(planes=128), "128 planes (default)"), (dict(planes=32, jitter=True), "32 planes, jitter"),
+             (dict(planes=128, aa=2), "128 planes, aa 2")]
+    images = [R.render(**kw).beauty for kw, _ in cases]
+    R.close()
+    images.append(render_reference(sc, samples=512).beauty)
+    lum = images[-1] @ np.array([0.2126, 0.7152, 0.0722])
+    exposure = 1.0 / float(np.percentile(lum, 99.5))
+    strip(images, [c[1] for c in cases] + ["float64 reference"], exposure, crop=(330, 40, 570, 340),
+          scale=1).save(path)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "img"))
@@ -62,7 +81,9 @@ def main():
         os.remove(os.path.join(args.out, name + ".exr"))
         print(f"wrote {args.out}/{name}.png", flush=True)
     planes_strip(os.path.join(args.out, "planes.png"))
-    print(f"wrote {args.out}/planes.png")
+    print(f"wrote {args.out}/planes.png", flush=True)
+    modes_strip(os.path.join(args.out, "modes.png"))
+    print(f"wrote {args.out}/modes.png")
 
 
 if __name__ == "__main__":

@@ -365,11 +365,12 @@ class Renderer:
                to_host: bool = True) -> RenderResult:
         """Render one frame. The arguments override the scene's [render] table (None: the table's)
         and are checked as it is; ``fog_scale`` below 1 or ``aa`` above 1 make the frame from two
-        Renderers kept by this one (fogvol.render.resample). ``stats`` adds per-plane fragment counters (a kernel variant);
-        ``full`` forces every light through the kernel with all features compiled in;
-        ``to_host=False`` leaves the layers on the device (as wp arrays), the frame finished; on a
-        GPU they are the Renderer's own buffers, overwritten by its next frame, and on either device
-        the depth layer is the one the next frames reuse while the camera and meshes stay."""
+        Renderers kept by this one (fogvol.render.resample). ``stats`` adds per-plane fragment
+        counters (a kernel variant); ``full`` forces every light through the kernel with all
+        features compiled in; ``to_host=False`` leaves the layers on the device (as wp arrays), the
+        frame finished; on a GPU they are the Renderer's own buffers, overwritten by its next frame,
+        and on either device the depth layer is the one the next frames reuse while the camera and
+        meshes stay (a split frame's layers are its own)."""
         t0 = time.perf_counter()
         self._compile_seconds = 0.0
         fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale, aa)

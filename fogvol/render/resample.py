@@ -42,10 +42,10 @@ def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d
     # the pixel centre in the low-resolution grid, and its four bilinear neighbours
     u = (float(x) + 0.5) * float(wl) / float(out.shape[1]) - 0.5
     v = (float(y) + 0.5) * float(hl) / float(out.shape[0]) - 0.5
-    x0 = int(wp.floor(u))
-    y0 = int(wp.floor(v))
-    fx = u - float(x0)
-    fy = v - float(y0)
+    gx = int(wp.floor(u))
+    gy = int(wp.floor(v))
+    fx = u - float(gx)
+    fy = v - float(gy)
     d = depth_hi[y, x]
     acc = wp.vec3(0.0)
     wsum = float(0.0)
@@ -56,8 +56,8 @@ def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d
     for k in range(4):
         dx = k % 2
         dy = k / 2
-        xi = wp.clamp(x0 + dx, 0, wl - 1)
-        yi = wp.clamp(y0 + dy, 0, hl - 1)
+        xi = wp.clamp(gx + dx, 0, wl - 1)
+        yi = wp.clamp(gy + dy, 0, hl - 1)
         wx = wp.where(dx == 0, 1.0 - fx, fx)
         wy = wp.where(dy == 0, 1.0 - fy, fy)
         dl = depth_lo[yi, xi]
