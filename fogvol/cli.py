@@ -82,7 +82,7 @@ def _apply_overrides(scene, args):
     if cam_changes:
         scene = scene.replace(camera=scene.camera.replace(**cam_changes))
     rs = {}
-    for key in ("planes", "precision", "rounding", "exact_slabs", "fog_scale", "aa"):
+    for key in ("planes", "precision", "rounding", "exact_slabs", "shadow_samples", "fog_scale", "aa"):
         v = getattr(args, key, None)
         if v is not None:
             rs[key] = v
@@ -100,7 +100,8 @@ def _frame_options(args, scene):
     from .sequence import FrameOptions, parse_layers
 
     return FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
-                        exact_slabs=args.exact_slabs, fog_scale=args.fog_scale, aa=args.aa, full=args.full_kernel,
+                        exact_slabs=args.exact_slabs, shadow_samples=args.shadow_samples, fog_scale=args.fog_scale,
+                        aa=args.aa, full=args.full_kernel,
                         resolution=scene.camera.resolution if args.resolution else None,
                         device=_device(args.device), threads=args.threads, layers=parse_layers(args.layers, args.half),
                         compression=args.compression, exposure=args.exposure)
@@ -268,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--jitter", action="store_true", help="interleaved per-pixel plane offsets")
     r.add_argument("--no-exact-slabs", dest="exact_slabs", action="store_false", default=None,
                    help="point-sample every slab (no exact inverse-square falloff of radial lights)")
+    r.add_argument("--shadow-samples", type=int, help="N > 1: a slab a shadow edge crosses takes N shadow lookups")
     r.add_argument("--fog-scale", type=float, help="shade the planes at 1, 0.5 or 0.25 of the resolution")
     r.add_argument("--aa", type=int, help="anti-aliasing: N x N surface samples per pixel (1-4)")
     r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")

@@ -271,6 +271,7 @@ class RenderSettings:
     jitter: bool = False  # per-pixel interleaved plane offsets (trades banding for fine noise)
     placement: str = "auto"  # "uniform", "equiangular" (planes crowd at the light) or "auto" (per light)
     exact_slabs: bool = True  # slabs integrate a radial light's inverse-square falloff exactly (docs/model.md)
+    shadow_samples: int = 1  # N > 1: a slab a shadow edge crosses takes the mean of N unoccluded fractions
     fog_scale: float = 1.0  # the planes shaded at 1, 1/2 or 1/4 of the output resolution, then upsampled
     aa: int = 1  # N: N x N primary rays, surfaces and depth per pixel (anti-aliasing), 1..4
     background: tuple = (0.0, 0.0, 0.0)
@@ -282,6 +283,7 @@ class RenderSettings:
         self.jitter = F.boolean("jitter", self.jitter)
         self.placement = F.choice("placement", self.placement, PLACEMENTS)
         self.exact_slabs = F.boolean("exact_slabs", self.exact_slabs)
+        self.shadow_samples = F.integer("shadow_samples", self.shadow_samples, 1, 16)
         self.fog_scale = F.real("fog_scale", self.fog_scale, 0.0, 1.0)
         if self.fog_scale not in FOG_SCALES:
             raise FieldError("fog_scale", self.fog_scale, "must be 1, 0.5 or 0.25")

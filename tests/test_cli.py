@@ -63,7 +63,8 @@ def test_aa_and_fog_scale_flags(tmp_path):
     assert r.returncode == 0, r.stderr
     ch = read_exr(str(out))
     assert ch["R"].shape == (36, 64) and np.all(np.isfinite(ch["R"])) and ch["fog.R"].max() > 0
-    for flag, value, field in (("--aa", "5", "--aa"), ("--fog-scale", "0.3", "--fog-scale")):
+    for flag, value, field in (("--aa", "5", "--aa"), ("--fog-scale", "0.3", "--fog-scale"),
+                               ("--shadow-samples", "0", "--shadow-samples")):
         r = run_cli("render", scene_path("stage_spot"), "-o", str(tmp_path / "b.exr"), flag, value)
         assert r.returncode != 0 and field in r.stderr and value in r.stderr
         assert not (tmp_path / "b.exr").exists()

@@ -104,6 +104,20 @@ def test_interleaved_offsets_add_no_bias_at_the_ends(placement, exact_slabs):
     assert np.abs(bias).max() < max(2 * base, 5e-4), (bias, base)
 
 
+@pytest.mark.parametrize("name", ["lantern_omni", "dusty_room"])
+def test_shadow_samples_average_the_shadow_edges(name):
+    """Shadow edges crossing the slabs are the largest error at few planes (docs/performance.md's
+    budget): with 4 shadow samples in the slabs an edge crosses, 128 planes come at least 2x
+    closer to the reference (32 planes 1.2x: there the light's own edges weigh in too), and the
+    error still falls as planes grow."""
+    sc = small(fv.load_scene(scene_path(name)))
+    ref = render_reference(sc, samples=1024).fog
+    R = Renderer(sc)
+    err = {(n, s): relative_rmse(R.render(planes=n, shadow_samples=s).fog, ref) for n in (32, 128) for s in (1, 4)}
+    assert err[32, 4] < err[32, 1] / 1.2 and err[128, 4] < err[128, 1] / 2, err
+    assert err[128, 4] < err[32, 4] / 3, err
+
+
 @pytest.mark.parametrize("name,resolution", [("dusty_room", 300), ("stage_spot", 512), ("lantern_omni", 77)])
 def test_fp32_texel_addressing_equals_the_texture_coordinates(name, resolution):
     """The fp32 kernels index shadow texels as integers; the all-features kernel forms the texture

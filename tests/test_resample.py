@@ -114,7 +114,8 @@ def test_reduced_fog_converges_to_the_closed_form(fog_scale):
 
 
 @pytest.mark.parametrize("precision", ["fp24", "fp16"])
-@pytest.mark.parametrize("mode", [dict(fog_scale=0.5), dict(fog_scale=0.25), dict(aa=2), dict(aa=3, fog_scale=0.5)])
+@pytest.mark.parametrize("mode", [dict(fog_scale=0.5), dict(fog_scale=0.25), dict(aa=2), dict(aa=3, fog_scale=0.5),
+                                  dict(shadow_samples=4), dict(shadow_samples=3, aa=2)])
 def test_every_mode_is_finite_in_every_precision(precision, mode):
     sc = fv.load_scene(scene_path("lantern_omni"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(40, 24)))

@@ -25,7 +25,8 @@ import warp as wp
 from ..kcache import specialized
 from ..options import RenderOptions
 from ..precision import fma, shader_ops
-from ..uberlight import LightParams, light_function
+from ..uberlight import LightParams
+from ..uberlight.shader import light_parts
 from ..uberlight.features import Features
 from .device import (LightFrame, Split, View, image_plane, interleaved, light_interval, lower_bound, plane_sample,
                      radial_slab, slab, slab_sample, slab_start, sphere_interval, udiv)
@@ -39,20 +40,25 @@ RADIAL_SPAN = 0.1
 
 
 def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions,
-                 radial: bool = False):
+                 radial: bool = False, shadow_samples: int = 1):
     """The plane kernel of a light of feature set ``F``. ``hg``: Henyey-Greenstein phase;
     ``stats``: per-plane fragment counters; ``equi``: the planes' bounds are searched (equiangular
     placement) rather than computed from a uniform spacing; ``chunked``: each launch row is a
     (row, chunk) of the light's scissor (fogvol.render.launch.chunk_rows's table), a chunk being
     some of its pixels' planes, composited alone into ``partial``: for light footprints too small
     to fill a GPU with one thread per pixel; ``radial``: the light falls off with the inverse
-    square of its distance, which each slab integrates exactly (see ``radial_slab``)."""
-    key = (F.key(), hg, stats, equi, chunked, radial) + options.kernel_key()
-    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options, radial))
+    square of its distance, which each slab integrates exactly (see ``radial_slab``);
+    ``shadow_samples`` > 1: a slab whose unoccluded fraction differs between its ends and its
+    sample takes the mean of that many (see ``march``)."""
+    vis = shadow_samples if F.occlusion and shadow_samples > 1 else 0
+    key = (F.key(), hg, stats, equi, chunked, radial, vis) + options.kernel_key()
+    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options, radial, vis))
 
 
-def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions, radial: bool):
-    light = light_function(F)
+def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions, radial: bool,
+           vis: int = 0):
+    parts = light_parts(F)
+    light, light_seen, unoccluded_at = parts.light, parts.light_seen, parts.unoccluded_at
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
     mul_, mad, rsq, ex2, mx, dp3, scl3, mul3 = O.mul, O.mad, O.rsq, O.ex2, O.mx, O.dp3, O.scl3, O.mul3
     sc = scattering_functions(F, hg)
@@ -218,6 +224,14 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         b_next = float(0.0)  # equiangular: where the slab behind the current one starts
         if wp.static(equi):
             b_next = slab_start(bounds, c_hi + 1, j)
+        # shadow samples: the far end of the current slab, and the unoccluded fraction there
+        b_vis = float(0.0)
+        u_b = float(0.0)
+        if wp.static(vis > 0):
+            b_vis = slab_start(bounds, c_hi + 1, j)
+            if c_hi == k_hi and cut:
+                b_vis = s_surf
+            u_b = unoccluded_at(fr.origin + b_vis * dl, lp)
         # radial: the ray's closest approach to the light (view depth s_c, distance h, floored
         # at falloffdist), and the far end of the slab behind the current one as u = lr (s - s_c)
         s_c = float(0.0)
@@ -268,7 +282,27 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                     w = sw[1]
                 u_next = u_a
             P = fr.origin + s * dl
-            E = light(P, lp)
+            E = wp.vec3(0.0)
+            if wp.static(vis > 0):
+                # a shadow or blocker edge inside the slab (its ends and its sample not all equally
+                # lit: the shadow filter is exactly 0 or 1 away from edges) takes the mean of vis
+                # fractions across the slab, the rest of the light at the sample; the light is
+                # linear in that fraction (mix(shadowcolor, colour, u)), so this is the slab's
+                # mean light where the rest varies little across it
+                a_v = slab_start(bounds, k, j)
+                u_a = unoccluded_at(fr.origin + a_v * dl, lp)
+                u = unoccluded_at(P, lp)
+                if u_a != u or u_b != u:
+                    dv = (b_vis - a_v) * wp.static(1.0 / max(vis, 1))
+                    u = float(0.0)
+                    for m in range(wp.static(max(vis, 1))):
+                        u = u + unoccluded_at(fr.origin + (a_v + (float(m) + 0.5) * dv) * dl, lp)
+                    u = u * wp.static(1.0 / max(vis, 1))
+                E = light_seen(P, lp, u)
+                b_vis = a_v
+                u_b = u_a
+            else:
+                E = light(P, lp)
             C = C * T
             if E[0] != 0.0 or E[1] != 0.0 or E[2] != 0.0:  # in_scatter(0) is exactly 0
                 L = in_scatter(E, P, dir_u, fr, parallel)  # C + L w, fused (see precision.fma)

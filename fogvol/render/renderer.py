@@ -257,19 +257,19 @@ class Renderer:
                             self.device, rows=rows)
 
     def _settings(self, planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale=None,
-                  aa=None) -> FrameSettings:
+                  aa=None, shadow_samples=None) -> FrameSettings:
         """The frame's settings: the scene's [render] table overridden by render()'s arguments,
         which are validated exactly as the table is."""
         given = dict(planes=planes, precision=precision, rounding=rounding, jitter=jitter, placement=placement,
-                     exact_slabs=exact_slabs, fog_scale=fog_scale, aa=aa)
+                     exact_slabs=exact_slabs, fog_scale=fog_scale, aa=aa, shadow_samples=shadow_samples)
         try:
             rs = self.scene.render.replace(**{k: v for k, v in given.items() if v is not None})
             stats, full = boolean("stats", stats), boolean("full", full)
         except FieldError as e:
             raise FogvolError(e.reason, field=f"Renderer.render({e.field})", value=e.value) from None
         return FrameSettings(planes=rs.planes, precision=rs.precision, rounding=rs.rounding, jitter=rs.jitter,
-                             placement=rs.placement, exact_slabs=rs.exact_slabs, fog_scale=rs.fog_scale, aa=rs.aa,
-                             stats=stats, full=full)
+                             placement=rs.placement, exact_slabs=rs.exact_slabs, shadow_samples=rs.shadow_samples,
+                             fog_scale=rs.fog_scale, aa=rs.aa, stats=stats, full=full)
 
     def _setups(self, depth, fs: FrameSettings, keys: FrameKeys, before_place=None) -> list:
         """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
@@ -361,8 +361,8 @@ class Renderer:
     # -- one frame -----------------------------------------------------------------------------
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
                jitter: bool | None = None, placement: str | None = None, exact_slabs: bool | None = None,
-               fog_scale: float | None = None, aa: int | None = None, stats: bool = False, full: bool = False,
-               to_host: bool = True) -> RenderResult:
+               shadow_samples: int | None = None, fog_scale: float | None = None, aa: int | None = None,
+               stats: bool = False, full: bool = False, to_host: bool = True) -> RenderResult:
         """Render one frame. The arguments override the scene's [render] table (None: the table's)
         and are checked as it is; ``fog_scale`` below 1 or ``aa`` above 1 make the frame from two
         Renderers kept by this one (fogvol.render.resample). ``stats`` adds per-plane fragment
@@ -373,7 +373,8 @@ class Renderer:
         meshes stay (a split frame's layers are its own)."""
         t0 = time.perf_counter()
         self._compile_seconds = 0.0
-        fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale, aa)
+        fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale, aa,
+                            shadow_samples)
         if fs.fog_scale != 1.0 or fs.aa != 1:
             return self._render_split(t0, fs, to_host)
         sc = self.scene
@@ -503,8 +504,9 @@ class Renderer:
             else:
                 r.set_scene(sc)
             frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
-                                    placement=fs.placement, exact_slabs=fs.exact_slabs, stats=fs.stats and part == "fog",
-                                    full=fs.full, to_host=False)
+                                    placement=fs.placement, exact_slabs=fs.exact_slabs,
+                                    shadow_samples=fs.shadow_samples, stats=fs.stats and part == "fog", full=fs.full,
+                                    to_host=False)
             self._compile_seconds += r._compile_seconds
         out = combine(frames["fog"], frames["surface"], self.scene.camera.resolution, fs.aa, self.device, self.bands)
         layers = (out.beauty, out.fog, out.surface, out.depth, out.fill, out.shaded)

@@ -31,6 +31,7 @@ class FrameSettings:
     jitter: bool
     placement: str
     exact_slabs: bool = True
+    shadow_samples: int = 1
     fog_scale: float = 1.0
     aa: int = 1
     stats: bool = False
@@ -157,7 +158,8 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
     chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if ctx.split_planes else None
     n_chunks = 1 if chunks is None else chunks.most
     kernel = plane_kernel(F, hg=(ctx.medium.g != 0.0) or fs.full, stats=fs.stats, equi=ps.kind == "equiangular",
-                          chunked=n_chunks > 1, options=options, radial=fs.exact_slabs and inverse_square(light))
+                          chunked=n_chunks > 1, options=options, radial=fs.exact_slabs and inverse_square(light),
+                          shadow_samples=fs.shadow_samples)
     b = ps.bounds
     b = np.append(b, b[-1])  # the last slab ends at the last bound for any offset (see slab_start)
     bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)

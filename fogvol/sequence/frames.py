@@ -63,6 +63,7 @@ class FrameOptions:
     rounding: str | None = None
     jitter: bool = False
     exact_slabs: bool | None = None
+    shadow_samples: int | None = None
     fog_scale: float | None = None
     aa: int | None = None
     full: bool = False  # the kernel with every feature compiled in
@@ -146,6 +147,7 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
 
     rs = scene.render.replace(**{k: v for k, v in (("planes", opts.planes), ("precision", opts.precision),
                                                    ("rounding", opts.rounding), ("exact_slabs", opts.exact_slabs),
+                                                   ("shadow_samples", opts.shadow_samples),
                                                    ("fog_scale", opts.fog_scale), ("aa", opts.aa))
                                 if v is not None})
     res = tuple(opts.resolution) if opts.resolution is not None else scene.camera.resolution
@@ -154,7 +156,7 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
         h.update(f"{os.path.basename(path)}:{_file_digest(path)};".encode())
     settings = dict(resolution=res, planes=rs.planes, precision=rs.precision, rounding=rs.rounding,
                     jitter=bool(opts.jitter or rs.jitter), placement=rs.placement, exact_slabs=rs.exact_slabs,
-                    fog_scale=rs.fog_scale, aa=rs.aa, full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
+                    shadow_samples=rs.shadow_samples, fog_scale=rs.fog_scale, aa=rs.aa, full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
     h.update(repr(sorted(settings.items())).encode())
     return h.hexdigest()
 

@@ -12,6 +12,8 @@ no value.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import warp as wp
 
 from ..constants import LIMITS
@@ -26,6 +28,12 @@ from .shape import shape_functions
 
 def light_function(F: Features):
     """``light(P, lp) -> vec3`` for feature set ``F`` (built once per key)."""
+    return light_parts(F).light
+
+
+def light_parts(F: Features) -> SimpleNamespace:
+    """``light``; ``light_seen(P, lp, unocc)``: the light with its unoccluded fraction given
+    (unocc >= 0) instead of looked up at P; ``unoccluded_at(P, lp)``: that fraction at P."""
     return specialized("light", F.key(), lambda: _build(F))
 
 
@@ -203,7 +211,20 @@ def _build(F: Features):
         return nf
 
     @wp.func(inline=True)
-    def light(P: wp.vec3, lp: LightParams):
+    def unoccluded_at(P: wp.vec3, lp: LightParams):
+        omni, parallel = switches(lp)
+        u = float(1.0)
+        if wp.static(F.occlusion):
+            d = P[2]
+            if wp.static(full or F.omni):
+                if omni != 0:
+                    r2 = mx(dp3(P, P), wp.static(tiny))
+                    d = mul_(r2, rsq(r2))
+            u = unoccluded(P, d, lp, omni, parallel)
+        return u
+
+    @wp.func(inline=True)
+    def light_seen(P: wp.vec3, lp: LightParams, seen: float):
         omni, parallel = switches(lp)
         spot = 1 - omni
         r2 = float(1.0)
@@ -215,7 +236,9 @@ def _build(F: Features):
             return wp.vec3(0.0)
         unocc = float(1.0)
         if wp.static(F.occlusion):
-            unocc = unoccluded(P, d, lp, omni, parallel)
+            unocc = seen
+            if unocc < 0.0:
+                unocc = unoccluded(P, d, lp, omni, parallel)
             if unocc == 0.0 and lp.shadow_black != 0:
                 return wp.vec3(0.0)
         if wp.static(full or not F.omni):
@@ -239,4 +262,8 @@ def _build(F: Features):
         # 9. intensity (folded into the colours on the host) x attenuation
         return scl3(lcol, atten)
 
-    return light
+    @wp.func(inline=True)
+    def light(P: wp.vec3, lp: LightParams):
+        return light_seen(P, lp, -1.0)
+
+    return SimpleNamespace(light=light, light_seen=light_seen, unoccluded_at=unoccluded_at)
