@@ -107,8 +107,8 @@ def resolve_samples(y0: int, n: int, fog_hi: wp.array2d(dtype=wp.vec3), surf_hi:
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def spread_counts(y0: int, fill_lo: wp.array2d(dtype=float), shaded_lo: wp.array2d(dtype=float), fill: wp.array2d(dtype=float),
-                  shaded: wp.array2d(dtype=float)):
+def spread_counts(y0: int, fill_lo: wp.array2d(dtype=float), shaded_lo: wp.array2d(dtype=float),
+                  fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float)):
     # each output pixel's share of the fragments of the fog pixel it lies in
     ty, x = wp.tid()
     y = ty + y0

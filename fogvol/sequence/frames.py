@@ -156,7 +156,8 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
         h.update(f"{os.path.basename(path)}:{_file_digest(path)};".encode())
     settings = dict(resolution=res, planes=rs.planes, precision=rs.precision, rounding=rs.rounding,
                     jitter=bool(opts.jitter or rs.jitter), placement=rs.placement, exact_slabs=rs.exact_slabs,
-                    shadow_samples=rs.shadow_samples, fog_scale=rs.fog_scale, aa=rs.aa, full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
+                    shadow_samples=rs.shadow_samples, fog_scale=rs.fog_scale, aa=rs.aa, full=opts.full,
+                    layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
     h.update(repr(sorted(settings.items())).encode())
     return h.hexdigest()
 
