@@ -54,6 +54,8 @@ def variants(sc: fv.Scene) -> dict:
         out["the light's shape only"] = (sc.replace(meshes=[], lights=[l.replace(cookie=None, noiseamp=0.0)
                                                                       if l.volumetric else l for l in sc.lights]), {})
     out["point-sampled falloff"] = (sc, {"exact_slabs": False})
+    if sc.meshes:  # not a term removed: the shadow edges' share that 4 shadow samples take back
+        out["(4 shadow samples)"] = (sc, {"shadow_samples": 4})
     return out
 
 

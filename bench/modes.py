@@ -1,5 +1,6 @@
-"""What fog_scale and aa cost and change: each default scene at 640x360 / 128 planes, plain and
-with fog_scale 0.5 and 0.25 and aa 2, on this machine's CPU (or --device).
+"""What fog_scale, aa and shadow_samples cost and change: each default scene at 640x360 / 128
+planes, plain and with fog_scale 0.5 and 0.25, aa 2 and 4 shadow samples, on this machine's CPU
+(or --device).
 
     python bench/modes.py [--device cpu] [--planes 128] [--repeats 3]
 
@@ -22,7 +23,8 @@ import fogvol as fv
 from fogvol.reference import relative_rmse
 from fogvol.render import Renderer
 
-MODES = {"plain": {}, "fog_scale 0.5": dict(fog_scale=0.5), "fog_scale 0.25": dict(fog_scale=0.25), "aa 2": dict(aa=2)}
+MODES = {"plain": {}, "fog_scale 0.5": dict(fog_scale=0.5), "fog_scale 0.25": dict(fog_scale=0.25), "aa 2": dict(aa=2),
+         "shadow_samples 4": dict(shadow_samples=4)}
 
 
 def main():
@@ -31,7 +33,7 @@ def main():
     ap.add_argument("--planes", type=int, default=128)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 14, 8, 8, 18],
+    tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 16, 8, 8, 18],
                 title=f"640x360 / {args.planes} planes on {args.device}")
     for name in SCENES:
         sc = fv.load_scene(scene_path(name))
