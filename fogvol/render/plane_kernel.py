@@ -226,12 +226,12 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             b_next = slab_start(bounds, c_hi + 1, j)
         # shadow samples: the far end of the current slab, and the unoccluded fraction there
         b_vis = float(0.0)
-        u_b = float(0.0)
+        seen_b = float(0.0)
         if wp.static(vis > 0):
             b_vis = slab_start(bounds, c_hi + 1, j)
             if c_hi == k_hi and cut:
                 b_vis = s_surf
-            u_b = unoccluded_at(fr.origin + b_vis * dl, lp)
+            seen_b = unoccluded_at(fr.origin + b_vis * dl, lp)
         # radial: the ray's closest approach to the light (view depth s_c, distance h, floored
         # at falloffdist), and the far end of the slab behind the current one as u = lr (s - s_c)
         s_c = float(0.0)
@@ -290,17 +290,17 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                 # linear in that fraction (mix(shadowcolor, colour, u)), so this is the slab's
                 # mean light where the rest varies little across it
                 a_v = slab_start(bounds, k, j)
-                u_a = unoccluded_at(fr.origin + a_v * dl, lp)
-                u = unoccluded_at(P, lp)
-                if u_a != u or u_b != u:
+                seen_a = unoccluded_at(fr.origin + a_v * dl, lp)
+                seen = unoccluded_at(P, lp)
+                if seen_a != seen or seen_b != seen:
                     dv = (b_vis - a_v) * wp.static(1.0 / max(vis, 1))
-                    u = float(0.0)
+                    seen = float(0.0)
                     for m in range(wp.static(max(vis, 1))):
-                        u = u + unoccluded_at(fr.origin + (a_v + (float(m) + 0.5) * dv) * dl, lp)
-                    u = u * wp.static(1.0 / max(vis, 1))
-                E = light_seen(P, lp, u)
+                        seen = seen + unoccluded_at(fr.origin + (a_v + (float(m) + 0.5) * dv) * dl, lp)
+                    seen = seen * wp.static(1.0 / max(vis, 1))
+                E = light_seen(P, lp, seen)
                 b_vis = a_v
-                u_b = u_a
+                seen_b = seen_a
             else:
                 E = light(P, lp)
             C = C * T
