@@ -81,8 +81,10 @@ def _apply_overrides(scene, args):
             raise FogvolError(e.reason, field="--resolution", value=args.resolution) from None
     if cam_changes:
         scene = scene.replace(camera=scene.camera.replace(**cam_changes))
+    from .sequence.frames import RENDER_OVERRIDES
+
     rs = {}
-    for key in ("planes", "precision", "rounding", "exact_slabs", "shadow_samples", "fog_scale", "aa"):
+    for key in RENDER_OVERRIDES:
         v = getattr(args, key, None)
         if v is not None:
             rs[key] = v
@@ -98,10 +100,9 @@ def _apply_overrides(scene, args):
 
 def _frame_options(args, scene):
     from .sequence import FrameOptions, parse_layers
+    from .sequence.frames import RENDER_OVERRIDES
 
-    return FrameOptions(planes=args.planes, precision=args.precision, rounding=args.rounding, jitter=args.jitter,
-                        exact_slabs=args.exact_slabs, shadow_samples=args.shadow_samples, fog_scale=args.fog_scale,
-                        aa=args.aa, full=args.full_kernel,
+    return FrameOptions(**{k: getattr(args, k) for k in RENDER_OVERRIDES}, jitter=args.jitter, full=args.full_kernel,
                         resolution=scene.camera.resolution if args.resolution else None,
                         device=_device(args.device), threads=args.threads, layers=parse_layers(args.layers, args.half),
                         compression=args.compression, exposure=args.exposure)

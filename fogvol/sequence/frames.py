@@ -54,6 +54,11 @@ def channels_of(layers: tuple) -> dict:
     return {c: layer.half for layer in layers for c in LAYERS[layer.name]}
 
 
+# the [render] fields a run may override (FrameOptions, the command line), besides jitter, which
+# an option can only switch on
+RENDER_OVERRIDES = ("planes", "precision", "rounding", "exact_slabs", "shadow_samples", "fog_scale", "aa")
+
+
 @dataclass(frozen=True)
 class FrameOptions:
     """How every frame of a sequence is rendered and written (None: the scene's own)."""
@@ -74,6 +79,13 @@ class FrameOptions:
     compression: str = DEFAULT_COMPRESSION
     preview: str | None = None  # a PNG name pattern (#s: the frame number), or None
     exposure: float | None = None  # the previews' exposure (None: measured once for the sequence)
+
+    def render_overrides(self) -> dict:
+        """The [render] fields these options set (Renderer.render's arguments)."""
+        out = {k: getattr(self, k) for k in RENDER_OVERRIDES if getattr(self, k) is not None}
+        if self.jitter:
+            out["jitter"] = True
+        return out
 
     def replace(self, **changes) -> "FrameOptions":
         import dataclasses
@@ -145,19 +157,14 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
     version. A frame's key (``frame_key``) adds its number; its EXR header records it."""
     from .. import __version__
 
-    rs = scene.render.replace(**{k: v for k, v in (("planes", opts.planes), ("precision", opts.precision),
-                                                   ("rounding", opts.rounding), ("exact_slabs", opts.exact_slabs),
-                                                   ("shadow_samples", opts.shadow_samples),
-                                                   ("fog_scale", opts.fog_scale), ("aa", opts.aa))
-                                if v is not None})
+    rs = scene.render.replace(**opts.render_overrides())
     res = tuple(opts.resolution) if opts.resolution is not None else scene.camera.resolution
     h = hashlib.sha256()
     for path in [scene_path] + scene.files():
         h.update(f"{os.path.basename(path)}:{_file_digest(path)};".encode())
-    settings = dict(resolution=res, planes=rs.planes, precision=rs.precision, rounding=rs.rounding,
-                    jitter=bool(opts.jitter or rs.jitter), placement=rs.placement, exact_slabs=rs.exact_slabs,
-                    shadow_samples=rs.shadow_samples, fog_scale=rs.fog_scale, aa=rs.aa, full=opts.full,
-                    layers=[(layer.name, layer.half) for layer in opts.layers], version=__version__)
+    settings = {k: getattr(rs, k) for k in RENDER_OVERRIDES + ("jitter", "placement")}
+    settings.update(resolution=res, full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers],
+                    version=__version__)
     h.update(repr(sorted(settings.items())).encode())
     return h.hexdigest()
 

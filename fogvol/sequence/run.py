@@ -59,10 +59,7 @@ def _render(scene_path: str, n: int, opts: FrameOptions, to_host: bool):
     if opts.resolution is not None:
         frame_scene = frame_scene.replace(camera=frame_scene.camera.replace(resolution=tuple(opts.resolution)))
     renderer.set_scene(frame_scene)
-    return renderer.render(planes=opts.planes, precision=opts.precision, rounding=opts.rounding,
-                           jitter=opts.jitter or None, exact_slabs=opts.exact_slabs,
-                           shadow_samples=opts.shadow_samples, fog_scale=opts.fog_scale, aa=opts.aa, full=opts.full,
-                           to_host=to_host)
+    return renderer.render(**opts.render_overrides(), full=opts.full, to_host=to_host)
 
 
 def _header(scene_path: str, n: int, result, key: str, exposure) -> dict:
