@@ -251,17 +251,14 @@ class Renderer:
     def place(self, depth=None, planes: int | None = None, placement: str | None = None, rows: bool = False) -> list:
         """A Placement (footprint, planes, and with ``rows`` each row's plane bound) of each of the
         scene's lights, against ``depth`` (a device depth buffer; default: the primary rays')."""
-        fs = self._settings(planes, None, None, None, placement, None, False, False)
+        fs = self._settings(planes=planes, placement=placement)
         depth = self.primary()[0] if depth is None else depth
         return place_lights(self.scene.lights, self.scene.camera, self._view(), depth, fs.planes, fs.placement,
                             self.device, rows=rows)
 
-    def _settings(self, planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale=None,
-                  aa=None, shadow_samples=None) -> FrameSettings:
-        """The frame's settings: the scene's [render] table overridden by render()'s arguments,
-        which are validated exactly as the table is."""
-        given = dict(planes=planes, precision=precision, rounding=rounding, jitter=jitter, placement=placement,
-                     exact_slabs=exact_slabs, fog_scale=fog_scale, aa=aa, shadow_samples=shadow_samples)
+    def _settings(self, stats=False, full=False, **given) -> FrameSettings:
+        """The frame's settings: the scene's [render] table overridden by render()'s arguments
+        ``given`` (None: the table's), which are validated exactly as the table is."""
         try:
             rs = self.scene.render.replace(**{k: v for k, v in given.items() if v is not None})
             stats, full = boolean("stats", stats), boolean("full", full)
@@ -373,8 +370,9 @@ class Renderer:
         meshes stay (a split frame's layers are its own)."""
         t0 = time.perf_counter()
         self._compile_seconds = 0.0
-        fs = self._settings(planes, precision, rounding, jitter, placement, exact_slabs, stats, full, fog_scale, aa,
-                            shadow_samples)
+        fs = self._settings(stats, full, planes=planes, precision=precision, rounding=rounding, jitter=jitter,
+                            placement=placement, exact_slabs=exact_slabs, shadow_samples=shadow_samples,
+                            fog_scale=fog_scale, aa=aa)
         if fs.fog_scale != 1.0 or fs.aa != 1:
             return self._render_split(t0, fs, to_host)
         sc = self.scene
