@@ -174,10 +174,13 @@ def cmd_render(args) -> int:
 def _listing_counts(name: str, model: str):
     from .cost.counts import count
     from .cost.listings import NAMED, compose, named
+    from .cost.passes import PASS_NAMES, pass_listing
     from .uberlight import features_from_name
 
     if name in NAMED:
         prog = named(name)
+    elif name in PASS_NAMES:
+        prog = pass_listing(name).program
     else:
         try:
             F, hg = features_from_name(name)
@@ -190,10 +193,11 @@ def _listing_counts(name: str, model: str):
 
 def _cost_list(args) -> int:
     from .cost.listings import NAMED, listing_name
+    from .cost.passes import PASS_NAMES
     from .scene import load_scene
     from .uberlight import features_of
 
-    names = list(NAMED)
+    names = list(NAMED) + list(PASS_NAMES)
     for path in args.scene:
         sc = _apply_overrides(load_scene(path), args)
         for light in sc.lights:
@@ -310,6 +314,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--resolution", help="WxH, overrides the scene's camera resolution")
     c.add_argument("--precision", choices=("fp32", "fp24", "fp16"),
                    help="shader precision (default: the scene's)")
+    c.add_argument("--fog-scale", type=float, help="cost the planes at 1, 0.5 or 0.25 of the resolution, "
+                   "with the upsampling pass")
+    c.add_argument("--aa", type=int, help="N x N samples per pixel (1-4): the upsampling at N x N the "
+                   "resolution and the resolve pass")
     c.add_argument("--pipes", type=int, default=8, help="pixel pipelines (default 8, R300)")
     c.add_argument("--clock-mhz", type=float, default=325.0, help="core clock (default 325, Radeon 9700 Pro)")
     c.add_argument("--device", default="cpu", help="Warp device that places the planes: cpu or cuda:0 (default cpu)")

@@ -40,9 +40,10 @@ def _read(name: str) -> str:
     return resources.files("fogvol.cost").joinpath("listings", name).read_text()
 
 
-def load_blocks() -> dict:
+def load_blocks(name: str = "uberlight_blocks.ps") -> dict:
+    """The ;@block sections of a listings/ file: block name -> its code lines."""
     blocks, current = {}, None
-    for line in _read("uberlight_blocks.ps").splitlines():
+    for line in _read(name).splitlines():
         m = re.match(r"^;@block\s+(\w+)", line)
         if m:
             current = m.group(1)
@@ -79,15 +80,20 @@ class Listing:
     hg: bool = False
 
 
-def _emit(name: str, lines: list, features=None, hg=False) -> Listing:
-    """Symbolic lines -> a ps_2_0 listing with registers allocated."""
+def _emit(name: str, lines: list, features=None, hg=False, is_input=None, samplers_of=SAMPLERS,
+          literals=None) -> Listing:
+    """Symbolic lines -> a ps_2_0 listing with registers allocated. ``is_input``: which upper-case
+    symbols are interpolators (the fog-plane shader's by default), ``samplers_of`` the sampler
+    symbols; ``literals``: constants emitted as def (LITERALS by default)."""
+    is_input = is_input or _is_input
+    literals = LITERALS if literals is None else literals
     syms_in_order = []
     for ln in lines:
         for s in re.findall(r"\{(\w+)\}", ln):
             if s not in syms_in_order:
                 syms_in_order.append(s)
-    inputs = [s for s in syms_in_order if _is_input(s)]
-    samplers = [s for s in syms_in_order if s in SAMPLERS]
+    inputs = [s for s in syms_in_order if is_input(s)]
+    samplers = [s for s in syms_in_order if s in samplers_of]
     consts = [s for s in syms_in_order if s.isupper() and s not in inputs and s not in samplers]
     temps = [s for s in syms_in_order if not s.isupper()]
     reg = {}
@@ -121,8 +127,8 @@ def _emit(name: str, lines: list, features=None, hg=False) -> Listing:
     for s in samplers:
         head.append(f"dcl_2d {reg[s]}")
     for s in consts:
-        if s in LITERALS:
-            head.append(f"def {reg[s]}, " + ", ".join(_fmt(v) for v in LITERALS[s]))
+        if s in literals:
+            head.append(f"def {reg[s]}, " + ", ".join(_fmt(v) for v in literals[s]))
     text = "\n".join([f"; {name}"] + head + body) + "\n"
     # registers beyond the hardware's are a fit problem, reported by the counts, not an error here
     prog = parse(text, name, temps=64)

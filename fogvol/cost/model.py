@@ -16,6 +16,10 @@ ALU words and texture fetches overlap (separate units, latency hidden across the
 flight), so a fragment costs the larger of the two, and at least one clock: the pipe's fill rate
 (8 x 325 MHz = 2.6 Gpix/s on the Radeon 9700 Pro). A rejected fragment costs ``z_cost`` clocks of
 early-z (1 by default, no hierarchical Z); blending is overlapped with shading.
+
+A frame with fog_scale below 1 or aa above 1 shades its planes at the fog's resolution (against
+that resolution's depth buffer) and adds the full-screen upsampling and resolve passes of
+fogvol.cost.passes, each fragment at the same max(ALU cycles, texture fetches, 1) clocks.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from ..scene import Scene
 from ..uberlight import features_of
 from .counts import count
 from .listings import compose
+from .passes import resample_passes
 from .split import Split, split
 
 
@@ -84,7 +89,12 @@ class LightCost:
 class FrameCost:
     part: Part
     lights: list
-    seconds: float
+    plane_clocks: float  # every light's planes: pipe clocks
+    passes: list = field(default_factory=list)  # full-screen passes (fogvol.cost.passes.ScreenPass)
+
+    @property
+    def seconds(self) -> float:
+        return (self.plane_clocks + sum(p.clocks for p in self.passes)) / self.part.fill_rate
 
     @property
     def totals(self) -> dict:
@@ -93,7 +103,7 @@ class FrameCost:
 
     def as_dict(self) -> dict:
         return dict(part=asdict(self.part), predicted_seconds=self.seconds, totals=self.totals,
-                    lights=[light.as_dict() for light in self.lights])
+                    lights=[light.as_dict() for light in self.lights], passes=[p.as_dict() for p in self.passes])
 
 
 def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
@@ -151,20 +161,27 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
             lc.planes.append(PlaneCost(k, float(z), area, ras, ras - shd, shd, edge, shd * cyc, shd * tex, shd))
             clocks += shd * per_fragment + (ras - shd) * part.z_cost * len(passes)
         lights.append(lc)
-    return FrameCost(part=part, lights=lights, seconds=clocks / part.fill_rate)
+    return FrameCost(part=part, lights=lights, plane_clocks=clocks)
 
 
 def scene_cost(scene: Scene, precision: str | None = None, planes: int | None = None, part: Part | None = None,
                device: str = "cpu", model: str = "2003") -> FrameCost:
     """Place the planes as the renderer does (its primary rays give the depth buffer) and cost them;
-    ``precision`` defaults to the one the scene renders in."""
+    ``precision`` defaults to the one the scene renders in. A scene whose [render] table has
+    fog_scale below 1 or aa above 1 is costed as the renderer makes it: planes at the fog's
+    resolution, then the full-screen passes."""
     from ..render import Renderer
+    from ..render.resample import split_scenes
 
-    R = Renderer(scene, device=device)
+    rs = scene.render
+    fog_scene = split_scenes(scene, rs.fog_scale, rs.aa)[1] if (rs.fog_scale != 1.0 or rs.aa != 1) else scene
+    R = Renderer(fog_scene, device=device)
     try:
         depth, _, _ = R.primary()
         placed = R.place(depth, planes=planes)
-        return frame_cost(scene, depth.numpy(), placed, precision or scene.render.precision, part,
-                          shadows=R.has_mesh, model=model)
+        fc = frame_cost(fog_scene, depth.numpy(), placed, precision or rs.precision, part, shadows=R.has_mesh,
+                        model=model)
     finally:
         R.close()
+    fc.passes = resample_passes(scene.camera.resolution, rs.fog_scale, rs.aa, model)
+    return fc

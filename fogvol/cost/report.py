@@ -45,6 +45,14 @@ def plane_table(lc: LightCost) -> list:
     return lines
 
 
+def pass_line(sp) -> str:
+    """A full-screen pass (fogvol.cost.passes.ScreenPass): its listing and fragments."""
+    c = sp.counts
+    fit = "fits" if c["fits_ps20"] else f"does not fit ({c['reason']}): {len(sp.split.passes)} passes"
+    return (f"pass {sp.listing}: {sp.fragments} fragments, {c['ps20_alu_slots']} arithmetic + "
+            f"{c['ps20_tex_slots']} texture slots ({fit}), {sp.clocks_per_fragment} clocks per fragment")
+
+
 def frame_lines(fc: FrameCost, part: Part, per_plane: bool = False) -> list:
     lines = []
     for k, lc in enumerate(fc.lights):
@@ -54,8 +62,10 @@ def frame_lines(fc: FrameCost, part: Part, per_plane: bool = False) -> list:
                          f"{lc.total('rejected')} rejected by depth, {lc.total('shaded')} shaded")
         if per_plane and lc.planes:
             lines += plane_table(lc)
+    for sp in fc.passes:
+        lines.append(pass_line(sp))
     t = fc.totals
-    lines.append(f"frame: {t['rasterized']} rasterized, {t['rejected']} rejected, {t['shaded']} shaded, "
+    lines.append(f"planes: {t['rasterized']} rasterized, {t['rejected']} rejected, {t['shaded']} shaded, "
                  f"{t['alu_cycles']} ALU cycles, {t['tex_fetches']} texture fetches, {t['blends']} blends")
     fps = 1.0 / fc.seconds if fc.seconds > 0 else float("inf")
     name = f", {part.name}" if part.name else ""

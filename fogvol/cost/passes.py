@@ -1,0 +1,184 @@
+"""The full-screen passes of a split frame (fog_scale below 1 or aa above 1) as ps_2_0 listings,
+and what they cost.
+
+fogvol.render.resample makes such a frame from a surfaces frame at aa x aa the output's
+resolution and a fog frame at fog_scale of it, then runs two full-screen passes, each a Warp
+kernel with a listing here that computes the same pixels:
+
+* the upsampling (``joint_upsample``): one fragment per surfaces pixel, 9 point fetches (four
+  neighbours' fog and depth, the pixel's depth) and the depth-guided weights
+  (``upsample_listing``: the bilinear form, or with ``nearest`` the form for fog shaded at the
+  output's resolution);
+* the resolve (``resolve_samples``, only where aa > 1): one fragment per output pixel, writing
+  beauty, fog, surface and depth to four render targets from its aa x aa samples
+  (``resolve_listing``).
+
+A listing that does not fit ps_2_0 (the resolve at aa 3 and 4 fetches more than 32 texels) is
+costed as fogvol.cost.split's passes, as the fog-plane shaders are. Each fragment of a pass costs
+max(ALU cycles, texture fetches, 1) clocks, as a plane's fragment does (fogvol.cost.model).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from .counts import count
+from .interp import Texture
+from .listings import Listing, _emit, load_blocks
+from .split import Split, split
+
+UPSAMPLE_INPUTS = {"UV", "HI", "HI0"}
+PASS_SAMPLERS = ("S_FOG", "S_DLO", "S_DHI", "S_SURF", "S_BEAUTY", "S_DEPTH")
+_BLOCKS: dict = {}
+
+
+def _blocks() -> dict:
+    if not _BLOCKS:
+        _BLOCKS.update(load_blocks("resample_blocks.ps"))
+    return _BLOCKS
+
+
+def _listing(name: str, lines: list) -> Listing:
+    return _emit(name, lines, is_input=lambda s: s in UPSAMPLE_INPUTS, samplers_of=PASS_SAMPLERS, literals={})
+
+
+def upsample_listing(nearest: bool = False) -> Listing:
+    """The joint bilateral upsampling of fogvol.render.resample.joint_upsample."""
+    B = _blocks()
+    names = ["taps", "weights", "mean"] + (["nearest"] if nearest else []) + ["output"]
+    return _listing("upsample" + (":nearest" if nearest else ""), [ln for n in names for ln in B[n]])
+
+
+def resolve_listing(aa: int) -> Listing:
+    """fogvol.render.resample.resolve_samples at aa x aa samples: beauty (oC0), fog (oC1), surface
+    (oC2) as the samples' mean, depth (oC3) as their nearest. HI0 is the first sample's texture
+    coordinate, OFF<k> the k-th sample's offset from it."""
+    lines = []
+    for k in range(aa * aa):
+        c = "{HI0}"
+        if k:
+            lines.append(f"add {{c{k}}}.xy, {{HI0}}, {{OFF{k}}}")
+            c = f"{{c{k}}}"
+        lines += [f"texld {{f{k}}}, {c}, {{S_FOG}}", f"texld {{s{k}}}, {c}, {{S_SURF}}",
+                  f"texld {{b{k}}}, {c}, {{S_BEAUTY}}", f"texld {{d{k}}}, {c}, {{S_DEPTH}}"]
+        if k == 0:
+            lines += ["mov {F}, {f0}", "mov {S}, {s0}", "add {B}, {b0}, {f0}", "mov {D}, {d0}"]
+        else:
+            lines += [f"add {{F}}, {{F}}, {{f{k}}}", f"add {{S}}, {{S}}, {{s{k}}}", f"add {{B}}, {{B}}, {{b{k}}}",
+                      f"add {{B}}, {{B}}, {{f{k}}}", f"min {{D}}.x, {{D}}.x, {{d{k}}}.x"]
+    lines += ["mul {B}.xyz, {B}, {INV}.x", "mul {F}.xyz, {F}, {INV}.x", "mul {S}.xyz, {S}, {INV}.x",
+              "mov oC0, {B}", "mov oC1, {F}", "mov oC2, {S}", "mov oC3, {D}"]
+    # temporaries are lower case in the listings' convention: rename the sums
+    lines = [re.sub(r"\{([FSBD])\}", lambda m: "{" + m.group(1).lower() + "sum}", ln) for ln in lines]
+    return _listing(f"resolve:{aa}x{aa}", lines)
+
+
+PASS_NAMES = ("upsample", "upsample:nearest", "resolve:2x2", "resolve:3x3", "resolve:4x4")
+
+
+def pass_listing(name: str) -> Listing:
+    """A full-screen pass's listing by its name (PASS_NAMES)."""
+    if name.startswith("upsample"):
+        return upsample_listing(nearest=name.endswith(":nearest"))
+    return resolve_listing(int(name.split(":")[1][0]))
+
+
+# ------------------------------------------------------------------------------------------------
+# values for the interpreter (the tests run the listings against the Warp kernels)
+# ------------------------------------------------------------------------------------------------
+
+def _grid(w: int, h: int):
+    y, x = np.mgrid[0:h, 0:w]
+    return x.ravel().astype(np.float32), y.ravel().astype(np.float32)
+
+
+def _texture(a) -> Texture:
+    a = np.asarray(a, np.float64)
+    return Texture(a, "point", "clamp")
+
+
+def upsample_values(listing: Listing, fog: np.ndarray, depth_lo: np.ndarray, depth_hi: np.ndarray, sigma: float):
+    """(inputs, constants, samplers) of ``upsample_listing`` for every pixel of ``depth_hi``, row
+    by row; the inputs computed in fp32 as the kernel computes the pixel's position."""
+    hl, wl = depth_lo.shape
+    H, W = depth_hi.shape
+    x, y = _grid(W, H)
+    f32 = np.float32
+    u = (x + f32(0.5)) * f32(wl) / f32(W) - f32(0.5)
+    v = (y + f32(0.5)) * f32(hl) / f32(H) - f32(0.5)
+    zero = np.zeros_like(u)
+    values = {"UV": np.stack([u, v, zero, zero], 1),
+              "HI": np.stack([(x + 0.5) / W, (y + 0.5) / H, zero, zero], 1)}
+    consts = {"INV": (1.0 / wl, 1.0 / hl, 0.0, 0.0), "HALF": (0.5 / wl, 0.5 / hl, 0.0, 0.0),
+              "OFFX": (1.0 / wl, 0.0, 0.0, 0.0), "OFFY": (0.0, 1.0 / hl, 0.0, 0.0), "K": (1.0, 1e-4, sigma, 1e-30)}
+    textures = {"S_FOG": fog, "S_DLO": depth_lo, "S_DHI": depth_hi}
+    return _bind(listing, values, consts, textures)
+
+
+def resolve_values(listing: Listing, aa: int, fog_hi, surf_hi, beauty_hi, depth_hi):
+    """(inputs, constants, samplers) of ``resolve_listing(aa)`` for every output pixel, row by row."""
+    H, W = depth_hi.shape
+    x, y = _grid(W // aa, H // aa)
+    zero = np.zeros_like(x)
+    values = {"HI0": np.stack([(x * aa + 0.5) / W, (y * aa + 0.5) / H, zero, zero], 1)}
+    consts = {"INV": (1.0 / (aa * aa), 0.0, 0.0, 0.0)}
+    for k in range(1, aa * aa):
+        consts[f"OFF{k}"] = ((k % aa) / W, (k // aa) / H, 0.0, 0.0)
+    textures = {"S_FOG": fog_hi, "S_SURF": surf_hi, "S_BEAUTY": beauty_hi, "S_DEPTH": depth_hi}
+    return _bind(listing, values, consts, textures)
+
+
+def _bind(listing: Listing, values: dict, consts: dict, textures: dict):
+    inputs = {reg: values[sym] for reg, sym in listing.inputs.items()}
+    constants = {idx: consts[sym] for idx, sym in listing.constants.items()}
+    samplers = {idx: _texture(textures[sym]) for idx, sym in listing.samplers.items()}
+    return inputs, constants, samplers
+
+
+# ------------------------------------------------------------------------------------------------
+# cost
+# ------------------------------------------------------------------------------------------------
+
+@dataclass
+class ScreenPass:
+    """A full-screen pass: its listing's counts, the fragments it shades (one per pixel of its
+    target) and, where the listing does not fit ps_2_0, its multipass split."""
+
+    listing: str
+    fragments: int
+    counts: dict
+    split: Split | None = None
+
+    @property
+    def clocks_per_fragment(self) -> int:
+        if self.split is not None:
+            return self.split.cycles_per_fragment
+        return max(self.counts["r3x0_cycles"], self.counts["ps20_tex_slots"], 1)
+
+    @property
+    def clocks(self) -> int:
+        return self.fragments * self.clocks_per_fragment
+
+    def as_dict(self) -> dict:
+        return dict(listing=self.listing, fragments=self.fragments, counts=self.counts,
+                    clocks_per_fragment=self.clocks_per_fragment,
+                    split=self.split.as_dict() if self.split is not None else None)
+
+
+def screen_pass(listing: Listing, fragments: int, model: str = "2003") -> ScreenPass:
+    c = dict(count(listing.program, model), r3x0_model=model)
+    return ScreenPass(listing.name, int(fragments), c, None if c["fits_ps20"] else split(listing.program, model))
+
+
+def resample_passes(resolution: tuple, fog_scale: float, aa: int, model: str = "2003") -> list:
+    """The full-screen passes of a frame at output ``resolution`` (w, h): none for a plain frame."""
+    if fog_scale == 1.0 and aa == 1:
+        return []
+    W, H = resolution
+    passes = [screen_pass(upsample_listing(nearest=fog_scale == 1.0), W * aa * H * aa, model)]
+    if aa > 1:
+        passes.append(screen_pass(resolve_listing(aa), W * H, model))
+    return passes
