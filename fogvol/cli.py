@@ -173,7 +173,7 @@ def cmd_render(args) -> int:
 
 def _listing_counts(name: str, model: str):
     from .cost.counts import count
-    from .cost.listings import NAMED, compose, named
+    from .cost.listings import EXACT_SUFFIX, NAMED, compose, named
     from .cost.passes import PASS_NAMES, pass_listing
     from .uberlight import features_from_name
 
@@ -182,18 +182,20 @@ def _listing_counts(name: str, model: str):
     elif name in PASS_NAMES:
         prog = pass_listing(name).program
     else:
+        exact = name.endswith(EXACT_SUFFIX)
         try:
-            F, hg = features_from_name(name)
+            F, hg = features_from_name(name.removesuffix(EXACT_SUFFIX))
         except ValueError as e:
             raise FogvolError(f"unknown listing ({e}); fogvol cost --list names them", field="--listing",
                               value=name) from None
-        prog = compose(F, hg).program
+        prog = compose(F, hg, exact=exact).program
     return prog, dict(count(prog, model), r3x0_model=model)
 
 
 def _cost_list(args) -> int:
     from .cost.listings import NAMED, listing_name
     from .cost.passes import PASS_NAMES
+    from .render.setup import inverse_square
     from .scene import load_scene
     from .uberlight import features_of
 
@@ -203,6 +205,8 @@ def _cost_list(args) -> int:
         for light in sc.lights:
             F = features_of(light, sc.render.precision, shadow=bool(sc.meshes))
             names.append(listing_name(F, sc.medium.g != 0.0))
+            if sc.render.exact_slabs and inverse_square(light):
+                names.append(listing_name(F, sc.medium.g != 0.0, exact=True))
     print("\n".join(dict.fromkeys(names)))
     return 0
 
@@ -314,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--resolution", help="WxH, overrides the scene's camera resolution")
     c.add_argument("--precision", choices=("fp32", "fp24", "fp16"),
                    help="shader precision (default: the scene's)")
+    c.add_argument("--no-exact-slabs", dest="exact_slabs", action="store_false", default=None,
+                   help="cost every plane with the point-sampled listing")
     c.add_argument("--fog-scale", type=float, help="cost the planes at 1, 0.5 or 0.25 of the resolution, "
                    "with the upsampling pass")
     c.add_argument("--aa", type=int, help="N x N samples per pixel (1-4): the upsampling at N x N the "

@@ -13,9 +13,10 @@ from fogvol.cost.counts import count, count_ps20
 from fogvol.cost.r3x0 import schedule
 from fogvol.cost.split import live_temporaries, split
 from fogvol.cost.interp import Interpreter, Texture
-from fogvol.cost.listings import NAMED, bind, compose, named, named_constants
+from fogvol.cost.listings import NAMED, ExactSlab, bind, compose, named, named_constants
 from fogvol.precision import round_fp24
 from fogvol.render import medium_constants, shade_fragments
+from fogvol.render.device import radial_slab
 from fogvol.shadow import ShadowMapData, map_geometry
 from fogvol.uberlight import evaluate, features_of, light_constants
 
@@ -356,3 +357,71 @@ def test_fogvol_cost_reads_as_one_screen(capsys):
     assert main(["cost", "scenes/dusty_room.toml", "--json", "--precision", "fp24"]) == 0
     c = json.loads(capsys.readouterr().out)
     assert c["precision"] == "fp24" and c["lights"][0]["counts"]["fits_ps20"] and c["lights"][0]["split"] is None
+
+
+# ---------------------------------------------------------------------------------------------- exact slabs
+
+def _radial_mirror(P, V, fwd, ends, falloffdist, sigma_t):
+    """The exact slab in float64, from the fragment's point and ray: (the point moved to the slab's
+    equiangular middle, the slab's weight), device.radial_slab's formula."""
+    u = np.sum(P * V, 1)
+    h2 = np.maximum(np.sum(P * P, 1) - u * u + falloffdist ** 2, 1e-12)
+    lr = 1.0 / (V @ fwd)
+    u_a, u_b = u + lr * ends[0], u + lr * ends[1]
+    q_a, q_b = np.sqrt(h2 + u_a * u_a), np.sqrt(h2 + u_b * u_b)
+    u_m = (u_a * q_b + u_b * q_a) / (q_a + q_b)
+    h = np.sqrt(h2)
+    W = np.arctan2(h * (u_b - u_a), h2 + u_a * u_b) / h * (h2 + u_m * u_m) * np.exp(-sigma_t * (u_m - u_a))
+    return P + (u_m - u)[:, None] * V, W, (u_a, u_b, h)
+
+
+@wp.kernel
+def _radial_slab_kernel(u: wp.array(dtype=wp.vec3), sigma_t: float, out: wp.array(dtype=wp.vec2)):
+    i = wp.tid()
+    out[i] = radial_slab(u[i][0], u[i][1], u[i][2], sigma_t)
+
+
+def test_the_float64_exact_slab_is_the_kernels():
+    rng = np.random.default_rng(4)
+    P = rng.uniform(-3, 3, (500, 3))
+    V = rng.normal(size=(500, 3))
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    fwd = np.array([0.0, 0.0, 1.0])
+    keep = V @ fwd > 0.3
+    P, V = P[keep], V[keep]
+    _, W, (u_a, u_b, h) = _radial_mirror(P, V, fwd, (-0.2, 0.3), 0.01, 0.12)
+    u_m = (u_a * np.sqrt(h * h + u_b * u_b) + u_b * np.sqrt(h * h + u_a * u_a)) / (
+        np.sqrt(h * h + u_a * u_a) + np.sqrt(h * h + u_b * u_b))
+    out = wp.empty(len(P), dtype=wp.vec2, device="cpu")
+    wp.launch(_radial_slab_kernel, dim=len(P), inputs=[wp.array(np.stack([u_a, u_b, h], 1), dtype=wp.vec3), 0.12, out],
+              device="cpu")
+    got = out.numpy()
+    assert np.allclose(got[:, 0], u_m, rtol=1e-5, atol=1e-5) and np.allclose(got[:, 1], W, rtol=1e-4)
+
+
+@pytest.mark.parametrize("kw", [dict(type="omni"), dict(noiseamp=0.5, cookie=np.random.default_rng(2).uniform(
+    0, 1, (16, 16, 3)).astype(np.float32))], ids=["omni", "spot+cookie+noise"])
+def test_the_exact_slab_listing_moves_the_fragment_and_weights_it(kw):
+    # the listing against the float64 exact slab and the Warp shader at the moved point: the
+    # interpolators (cookie, noise, shadow coordinates) move with the fragment
+    rng = np.random.default_rng(3)
+    med = fv.Medium(sigma_s=0.1, sigma_a=0.02, g=0.4)
+    light = fv.Uberlight(**{**dict(width=0.6, height=0.5, cuton=0.5, nearedge=0.3, cutoff=9, faredge=2,
+                                   falloff=2.0, falloffdist=0.05), **kw})
+    sm = synthetic_shadow(light)
+    fwd = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    for precision, tol, most in (("fp32", 2e-6, 5e-7), ("fp24", 2e-4, 5e-5)):
+        F = features_of(light, precision, shadow=True)
+        lst = compose(F, hg=True, exact=True)
+        assert count(lst.program)["ps20_alu_slots"] > count(compose(F, hg=True).program)["ps20_alu_slots"]
+        P, V = fragments(light, 3000, rng)
+        P, V = P[V @ fwd > 0.3], V[V @ fwd > 0.3]
+        mc = medium_constants(med, light, precision, "nearest")
+        ex = ExactSlab(tuple(fwd), (-0.2, 0.25), light.falloffdist)
+        inputs, consts, samplers = bind(lst, light_constants(light, F, sm), mc, P, V, -(V @ np.asarray(mc["par_dir"])),
+                                        exact=ex)
+        out = Interpreter(lst.program, precision).run(inputs, consts, samplers)["oC0"][:, :3]
+        Pm, W, _ = _radial_mirror(P, V, fwd, ex.ends, light.falloffdist, med.sigma_t)
+        want = shade_fragments(light, med, Pm, V, precision, shadow_map=sm) * W[:, None]
+        rel = np.abs(out - want).max(axis=1) / np.abs(want).max()
+        assert np.all(np.isfinite(out)) and np.quantile(rel, 0.995) < most and rel.max() < tol

@@ -51,6 +51,7 @@ def test_frame_time_formula_and_the_published_fill_rate():
 def test_a_shader_over_ps20_costs_its_passes():
     part = Part()
     sc = small(fv.load_scene(scene_path("stage_spot")), 160, 90)
+    sc = sc.replace(render=sc.render.replace(exact_slabs=False))  # every plane with the one listing
     fc = scene_cost(sc, planes=32)
     t, lc = fc.totals, fc.lights[0]
     assert not lc.counts["fits_ps20"] and len(lc.split.passes) == 2
@@ -98,3 +99,31 @@ def test_cli_cost(tmp_path):
     assert r.returncode == 0 and "predicted on 8 pipes at 325 MHz" in r.stdout
     r = run_cli("cost", "--listing", "nonsense")
     assert r.returncode != 0 and "--listing = 'nonsense'" in r.stderr
+
+
+def test_exact_slab_planes_are_those_the_kernels_rule_picks():
+    # the omni case of docs/model.md: camera at the origin looking down +z, a point light beside
+    # the view rays; each pixel's closest approach to it by brute force along the ray
+    from fogvol.cost.model import RadialRays
+
+    light = fv.Uberlight(type="omni", position=(0.5, 0.3, 4.0), falloff=2.0, falloffdist=1e-3, cuton=0.0)
+    cam = fv.Camera(position=(0, 0, 0), look_at=(0, 0, 1), up=(0, 1, 0), fov=60, resolution=(32, 32), near=0.001,
+                    far=100.0)
+    rays = RadialRays.of(light, cam)
+    dirs = cam.pixel_directions()
+    s = np.linspace(0, 10, 200001)
+    for y, x in ((0, 0), (13, 19), (31, 7)):
+        d = np.linalg.norm(s[:, None] * dirs[y, x] - np.array([0.5, 0.3, 4.0]), axis=1)
+        assert rays.h2[y, x] == pytest.approx(d.min() ** 2 + 1e-6, rel=1e-6)
+        assert rays.s_c[y, x] == pytest.approx(s[d.argmin()], abs=1e-4)
+        assert rays.lr[y, x] == pytest.approx(np.linalg.norm(dirs[y, x]))
+    sc = fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.04, sigma_a=0.01), lights=[light])
+    fc = scene_cost(sc, planes=32)
+    lc = fc.lights[0]
+    assert lc.exact is not None and lc.exact.counts["ps20_alu_slots"] > lc.counts["ps20_alu_slots"]
+    assert all(p.exact for p in lc.planes)  # 32 slabs over 100 m: every one long against its distance
+    fine = [p.exact for p in scene_cost(sc, planes=512).lights[0].planes]
+    assert any(fine) and not all(fine)  # 512: the slabs near the light's depth, not the far ones
+    plain = scene_cost(sc.replace(render=sc.render.replace(exact_slabs=False)), planes=32)
+    assert plain.lights[0].exact is None and plain.seconds < fc.seconds
+    assert plain.totals["shaded"] == fc.totals["shaded"]

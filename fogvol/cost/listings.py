@@ -65,7 +65,8 @@ def blocks() -> dict:
 
 
 def _is_input(sym: str) -> bool:
-    return sym == "P" or sym == "VIEW" or re.fullmatch(r"(PC|PN|PS|PSN|PB\d+|PBSRC\d+P)", sym) is not None
+    # D<X>: the change of interpolator X per unit distance along the view ray (exact slabs)
+    return sym == "P" or sym == "VIEW" or re.fullmatch(r"D?(PC|PN|PS|PSN|PB\d+|PBSRC\d+P)", sym) is not None
 
 
 @dataclass
@@ -141,12 +142,39 @@ def _fmt(v: float) -> str:
     return repr(float(v))
 
 
-def listing_name(F: Features, hg: bool) -> str:
-    return "uberlight:" + F.describe() + ("+hg" if hg else "+iso")
+EXACT_SUFFIX = "/exact-slabs"
 
 
-def compose(F: Features, hg: bool = False) -> Listing:
-    """The fog-plane shader for one feature set, as the render kernel computes it."""
+def listing_name(F: Features, hg: bool, exact: bool = False) -> str:
+    return "uberlight:" + F.describe() + ("+hg" if hg else "+iso") + (EXACT_SUFFIX if exact else "")
+
+
+def compose(F: Features, hg: bool = False, exact: bool = False) -> Listing:
+    """The fog-plane shader for one feature set, as the render kernel computes it. ``exact``: the
+    exact slab of an inverse-square light (the radial_slab block first: the fragment moves to its
+    slab's equiangular middle, every interpolator with it, and is weighted by the slab's integral)."""
+    lines = _lines(F, hg)
+    return _emit(listing_name(F, hg, exact), _exact_slab(lines) if exact else lines, F, hg)
+
+
+def _exact_slab(body: list) -> list:
+    """The exact-slab form of a composed body: radial_slab first, the interpolators moved with the
+    fragment (X + dum D<X>), the weight applied before the output."""
+    B = blocks()
+    used = []
+    for ln in body:
+        for s in re.findall(r"\{(\w+)\}", ln):
+            if _is_input(s) and s not in ("P", "VIEW") and s not in used:
+                used.append(s)
+    moved = {"P": "pm", **{s: "m_" + s.lower() for s in used}}
+    head = list(B["radial_slab"]) + [f"mad {{m_{s.lower()}}}, {{D{s}}}, {{dum}}.x, {{{s}}}" for s in used]
+    body = [re.sub(r"\{(\w+)\}", lambda m: "{" + moved.get(m.group(1), m.group(1)) + "}", ln) for ln in body]
+    out = body.index("mov oC0, {e}")
+    return head + body[:out] + list(B["radial_weight"]) + body[out:]
+
+
+def _lines(F: Features, hg: bool = False) -> list:
+    """The symbolic lines of the fog-plane shader for one feature set."""
     if F.full:
         raise ValueError("the full kernel switches features at run time: ps_2_0 has no dynamic branches")
     B = blocks()
@@ -231,7 +259,7 @@ def compose(F: Features, hg: bool = False) -> Listing:
     add("attenuation")
     add("phase_hg" if hg else "phase_iso")
     add("output")
-    return _emit(listing_name(F, hg), lines, F, hg)
+    return lines
 
 
 # --------------------------------------------------------------------------------------------------
@@ -323,10 +351,35 @@ def textures_for(lc: LightConstants, listing: Listing) -> dict:
     return out
 
 
-def bind(listing: Listing, lc: LightConstants, medium_consts: dict, P, view, par_cos=None):
-    """(inputs, constants, samplers) for the interpreter."""
+# arctan(x) / x - 1 on [0, 1] in x^2: Abramowitz & Stegun 4.4.49's a2 ... a16
+ATAN = (-0.3333314528, 0.1999355085, -0.1420889944, 0.1065626393, -0.0752896400, 0.0429096138,
+        -0.0161657367, 0.0028662257)
+
+
+@dataclass
+class ExactSlab:
+    """What an exact-slab listing reads beside the plain one's: the camera's forward axis in light
+    space (``forward``), the slab's ends less the plane's view depth (``ends``: a per-slab
+    constant) and the light's falloffdist."""
+
+    forward: tuple
+    ends: tuple
+    falloffdist: float
+
+    def constants(self) -> dict:
+        return {"FWD": (*self.forward, 0.0), "SLAB": (*self.ends, 0.0, 0.0),
+                "RAD": (self.falloffdist ** 2, np.pi / 2, np.pi, 1e-12), "ATAN0": ATAN[:4], "ATAN1": ATAN[4:]}
+
+
+def bind(listing: Listing, lc: LightConstants, medium_consts: dict, P, view, par_cos=None,
+         exact: ExactSlab | None = None):
+    """(inputs, constants, samplers) for the interpreter; ``exact`` for an exact-slab listing."""
     vals = interpolated_inputs(lc, P, view, par_cos)
     consts = constant_values(lc, medium_consts)
+    if exact is not None:
+        consts.update(exact.constants())
+        ahead = interpolated_inputs(lc, np.asarray(P, np.float64) + np.asarray(view, np.float64), view, par_cos)
+        vals.update({"D" + k: ahead[k] - v for k, v in vals.items() if k not in ("P", "VIEW")})
     inputs = {reg: vals[sym] for reg, sym in listing.inputs.items()}
     constants = {idx: consts[sym] for idx, sym in listing.constants.items()}
     return inputs, constants, textures_for(lc, listing)

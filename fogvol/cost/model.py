@@ -17,6 +17,11 @@ flight), so a fragment costs the larger of the two, and at least one clock: the 
 (8 x 325 MHz = 2.6 Gpix/s on the Radeon 9700 Pro). A rejected fragment costs ``z_cost`` clocks of
 early-z (1 by default, no hierarchical Z); blending is overlapped with shading.
 
+An inverse-square light with exact slabs (the [render] default) costs a plane with the
+exact-slab listing (fogvol.cost.listings.compose(exact=True)) where one of its shaded fragments
+takes the exact rule in the kernel (its slab longer than RADIAL_SPAN of its distance from the
+light: ps_2_0 has no branches, so the whole plane does), with the plain listing elsewhere.
+
 A frame with fog_scale below 1 or aa above 1 shades its planes at the fog's resolution (against
 that resolution's depth buffer) and adds the full-screen upsampling and resolve passes of
 fogvol.cost.passes, each fragment at the same max(ALU cycles, texture fetches, 1) clocks.
@@ -29,6 +34,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .. import planes as PL
+from ..render.plane_kernel import RADIAL_SPAN
+from ..render.setup import inverse_square
 from ..scene import Scene
 from ..uberlight import features_of
 from .counts import count
@@ -61,6 +68,7 @@ class PlaneCost:
     alu_cycles: int
     tex_fetches: int
     blends: int
+    exact: bool = False  # shaded with the exact-slab listing
 
 
 @dataclass
@@ -69,6 +77,7 @@ class LightCost:
     counts: dict
     planes: list = field(default_factory=list)
     split: Split | None = None  # the passes, where the listing does not fit ps_2_0
+    exact: "LightCost | None" = None  # the exact-slab listing's, for an inverse-square light
 
     def total(self, key: str) -> int:
         return int(sum(getattr(p, key) for p in self.planes))
@@ -82,7 +91,10 @@ class LightCost:
 
     def as_dict(self) -> dict:
         return dict(listing=self.listing, counts=self.counts, planes=[asdict(p) for p in self.planes],
-                    split=self.split.as_dict() if self.split is not None else None)
+                    split=self.split.as_dict() if self.split is not None else None,
+                    exact=None if self.exact is None else
+                    dict(listing=self.exact.listing, counts=self.exact.counts,
+                         split=self.exact.split.as_dict() if self.exact.split is not None else None))
 
 
 @dataclass
@@ -106,14 +118,16 @@ class FrameCost:
                     lights=[light.as_dict() for light in self.lights], passes=[p.as_dict() for p in self.passes])
 
 
-def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
-    """(area, rasterized, shaded, edge pixels) of the plane at view depth z against a depth buffer."""
+def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray, mask: bool = False):
+    """(area, rasterized, shaded, edge pixels) of the plane at view depth z against a depth buffer;
+    with ``mask``, the (H, W) shaded pixels as a fifth."""
     poly = PL.plane_polygon(fp, cam, float(z))
+    empty = np.zeros(depth.shape, bool)
     if len(poly) < 3:
-        return 0.0, 0, 0, 0
+        return (0.0, 0, 0, 0) + ((empty,) if mask else ())
     rows, first, last = PL.rasterize_rows(poly, cam.width, cam.height)
     if len(rows) == 0:
-        return PL.polygon_area(poly), 0, 0, 0
+        return (PL.polygon_area(poly), 0, 0, 0) + ((empty,) if mask else ())
     cols = np.arange(cam.width)
     cover = (cols[None, :] >= first[:, None]) & (cols[None, :] <= last[:, None])
     in_front = depth[rows] > z  # z and the depth buffer both fp32, as in the kernel
@@ -122,15 +136,53 @@ def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray):
     x0, x1 = poly[:, 0].min(), poly[:, 0].max()
     y0, y1 = poly[:, 1].min(), poly[:, 1].max()
     edge = int(2 * (np.ceil(x1 - x0) + np.ceil(y1 - y0)) + 4)
-    return PL.polygon_area(poly), rasterized, shaded, edge
+    out = (PL.polygon_area(poly), rasterized, shaded, edge)
+    if mask:
+        empty[rows] = cover & in_front
+        out += (empty,)
+    return out
 
 
-def light_cost(light, precision: str, hg: bool, shadows: bool, model: str) -> LightCost:
+def light_cost(light, precision: str, hg: bool, shadows: bool, model: str, exact: bool = False) -> LightCost:
     """The light's listing, its counts under the R3x0 ``model`` and, where it does not fit ps_2_0,
-    its multipass split."""
-    lst = compose(features_of(light, precision, shadow=shadows), hg)
+    its multipass split; ``exact``: the exact-slab listing."""
+    lst = compose(features_of(light, precision, shadow=shadows), hg, exact=exact)
     c = dict(count(lst.program, model), r3x0_model=model)
     return LightCost(listing=lst.name, counts=c, split=None if c["fits_ps20"] else split(lst.program, model))
+
+
+@dataclass
+class RadialRays:
+    """Each pixel's ray against an inverse-square light, in light space: its length per unit view
+    depth, the view depth of its closest approach to the light and that approach squared plus
+    falloffdist^2 (as the plane kernel computes them)."""
+
+    lr: np.ndarray
+    s_c: np.ndarray
+    h2: np.ndarray
+
+    @classmethod
+    def of(cls, light, cam) -> "RadialRays":
+        M = light.to_light
+        dl = cam.pixel_directions() @ M[:3, :3].T
+        origin = M[:3, :3] @ cam.to_world[:3, 3] + M[:3, 3]
+        lr2 = np.sum(dl * dl, axis=-1)
+        s_c = -(dl @ origin) / lr2
+        q = origin + s_c[..., None] * dl
+        return cls(np.sqrt(lr2), s_c, np.sum(q * q, axis=-1) + light.falloffdist ** 2)
+
+    def exact(self, a: float, b: float) -> np.ndarray:
+        """The pixels whose slab [a, b] (view depths) takes the exact rule (RADIAL_SPAN)."""
+        u_a, u_b = self.lr * (a - self.s_c), self.lr * (b - self.s_c)
+        u_near = np.where((u_a <= 0) & (u_b >= 0), 0.0, np.minimum(u_a * u_a, u_b * u_b))
+        return (u_b - u_a) ** 2 > RADIAL_SPAN ** 2 * (self.h2 + u_near)
+
+
+def _fragment_clocks(lc: LightCost) -> tuple:
+    """(ALU cycles, texture fetches, pipe clocks, passes) per shaded fragment of a listing."""
+    passes = lc.passes
+    return (sum(p[0] for p in passes), sum(p[1] for p in passes), sum(max(a, t, 1) for a, t in passes),
+            len(passes))
 
 
 def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str = "fp24",
@@ -150,16 +202,18 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
             lights.append(LightCost(listing="(surfaces only: no planes)", counts={}))
             continue
         lc = light_cost(light, precision, hg, shadows, model)
-        passes = lc.passes
-        cyc, tex = sum(p[0] for p in passes), sum(p[1] for p in passes)
-        per_fragment = sum(max(a, t, 1) for a, t in passes)
+        radial = RadialRays.of(light, cam) if scene.render.exact_slabs and inverse_square(light) else None
+        if radial is not None:
+            lc.exact = light_cost(light, precision, hg, shadows, model, exact=True)
         # the kernel's plane depths: fp32 slab bounds, sample halfway (see fogvol.render)
         b = ps.bounds.astype(np.float32)
         depths = b[:-1] + np.float32(0.5) * (b[1:] - b[:-1])
         for k, z in enumerate(depths):
-            area, ras, shd, edge = plane_fill(fp, cam, z, depth)
-            lc.planes.append(PlaneCost(k, float(z), area, ras, ras - shd, shd, edge, shd * cyc, shd * tex, shd))
-            clocks += shd * per_fragment + (ras - shd) * part.z_cost * len(passes)
+            area, ras, shd, edge, shaded = plane_fill(fp, cam, z, depth, mask=True)
+            exact = radial is not None and bool(np.any(radial.exact(b[k], b[k + 1])[shaded]))
+            cyc, tex, per_fragment, n_passes = _fragment_clocks(lc.exact if exact else lc)
+            lc.planes.append(PlaneCost(k, float(z), area, ras, ras - shd, shd, edge, shd * cyc, shd * tex, shd, exact))
+            clocks += shd * per_fragment + (ras - shd) * part.z_cost * n_passes
         lights.append(lc)
     return FrameCost(part=part, lights=lights, plane_clocks=clocks)
 

@@ -57,6 +57,10 @@ def frame_lines(fc: FrameCost, part: Part, per_plane: bool = False) -> list:
     lines = []
     for k, lc in enumerate(fc.lights):
         lines.append(f"light {k}: " + "\n".join(shader_lines(lc)))
+        if lc.exact is not None:
+            n = sum(p.exact for p in lc.planes)
+            lines.append(f"  exact slabs on {n} of {len(lc.planes)} planes (slabs long against their distance "
+                         f"from the light), with " + "\n  ".join(shader_lines(lc.exact)))
         if lc.planes:
             lines.append(f"  {len(lc.planes)} planes: {lc.total('rasterized')} fragments rasterized, "
                          f"{lc.total('rejected')} rejected by depth, {lc.total('shaded')} shaded")
