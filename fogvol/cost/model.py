@@ -89,6 +89,11 @@ class LightCost:
             return [(p.counts["r3x0_cycles"], p.counts["ps20_tex_slots"]) for p in self.split.passes]
         return [(self.counts["r3x0_cycles"], self.counts["ps20_tex_slots"])] if self.counts else []
 
+    @property
+    def clocks_per_fragment(self) -> int:
+        """Pipe clocks a shaded fragment takes: each pass's max(cycles, fetches, 1)."""
+        return sum(max(a, t, 1) for a, t in self.passes)
+
     def as_dict(self) -> dict:
         return dict(listing=self.listing, counts=self.counts, planes=[asdict(p) for p in self.planes],
                     split=self.split.as_dict() if self.split is not None else None,
@@ -118,29 +123,35 @@ class FrameCost:
                     lights=[light.as_dict() for light in self.lights], passes=[p.as_dict() for p in self.passes])
 
 
-def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray, mask: bool = False):
-    """(area, rasterized, shaded, edge pixels) of the plane at view depth z against a depth buffer;
-    with ``mask``, the (H, W) shaded pixels as a fifth."""
+@dataclass
+class PlaneFill:
+    """A plane's polygon against the depth buffer: its area and the fragments it rasterizes and
+    shades (``shaded_mask``: which pixels), and the pixels its boundary crosses."""
+
+    area: float
+    rasterized: int
+    shaded: int
+    edge_pixels: int
+    shaded_mask: np.ndarray
+
+
+def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray) -> PlaneFill:
+    """The fill of the plane at view depth z against a depth buffer."""
     poly = PL.plane_polygon(fp, cam, float(z))
-    empty = np.zeros(depth.shape, bool)
+    mask = np.zeros(depth.shape, bool)
     if len(poly) < 3:
-        return (0.0, 0, 0, 0) + ((empty,) if mask else ())
+        return PlaneFill(0.0, 0, 0, 0, mask)
     rows, first, last = PL.rasterize_rows(poly, cam.width, cam.height)
     if len(rows) == 0:
-        return (PL.polygon_area(poly), 0, 0, 0) + ((empty,) if mask else ())
+        return PlaneFill(PL.polygon_area(poly), 0, 0, 0, mask)
     cols = np.arange(cam.width)
     cover = (cols[None, :] >= first[:, None]) & (cols[None, :] <= last[:, None])
     in_front = depth[rows] > z  # z and the depth buffer both fp32, as in the kernel
-    rasterized = int(cover.sum())
-    shaded = int((cover & in_front).sum())
+    mask[rows] = cover & in_front
     x0, x1 = poly[:, 0].min(), poly[:, 0].max()
     y0, y1 = poly[:, 1].min(), poly[:, 1].max()
     edge = int(2 * (np.ceil(x1 - x0) + np.ceil(y1 - y0)) + 4)
-    out = (PL.polygon_area(poly), rasterized, shaded, edge)
-    if mask:
-        empty[rows] = cover & in_front
-        out += (empty,)
-    return out
+    return PlaneFill(PL.polygon_area(poly), int(cover.sum()), int(mask.sum()), edge, mask)
 
 
 def light_cost(light, precision: str, hg: bool, shadows: bool, model: str, exact: bool = False) -> LightCost:
@@ -178,13 +189,6 @@ class RadialRays:
         return (u_b - u_a) ** 2 > RADIAL_SPAN ** 2 * (self.h2 + u_near)
 
 
-def _fragment_clocks(lc: LightCost) -> tuple:
-    """(ALU cycles, texture fetches, pipe clocks, passes) per shaded fragment of a listing."""
-    passes = lc.passes
-    return (sum(p[0] for p in passes), sum(p[1] for p in passes), sum(max(a, t, 1) for a, t in passes),
-            len(passes))
-
-
 def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str = "fp24",
                part: Part | None = None, shadows: bool = True, model: str = "2003") -> FrameCost:
     """Cost of one frame. ``placements``: each light's Placement (footprint, planes) as the renderer
@@ -209,11 +213,13 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
         b = ps.bounds.astype(np.float32)
         depths = b[:-1] + np.float32(0.5) * (b[1:] - b[:-1])
         for k, z in enumerate(depths):
-            area, ras, shd, edge, shaded = plane_fill(fp, cam, z, depth, mask=True)
-            exact = radial is not None and bool(np.any(radial.exact(b[k], b[k + 1])[shaded]))
-            cyc, tex, per_fragment, n_passes = _fragment_clocks(lc.exact if exact else lc)
-            lc.planes.append(PlaneCost(k, float(z), area, ras, ras - shd, shd, edge, shd * cyc, shd * tex, shd, exact))
-            clocks += shd * per_fragment + (ras - shd) * part.z_cost * n_passes
+            f = plane_fill(fp, cam, z, depth)
+            exact = radial is not None and bool(np.any(radial.exact(b[k], b[k + 1])[f.shaded_mask]))
+            use = lc.exact if exact else lc
+            passes, shd, rej = use.passes, f.shaded, f.rasterized - f.shaded
+            lc.planes.append(PlaneCost(k, float(z), f.area, f.rasterized, rej, shd, f.edge_pixels,
+                                       shd * sum(p[0] for p in passes), shd * sum(p[1] for p in passes), shd, exact))
+            clocks += shd * use.clocks_per_fragment + rej * part.z_cost * len(passes)
         lights.append(lc)
     return FrameCost(part=part, lights=lights, plane_clocks=clocks)
 
