@@ -1,8 +1,8 @@
-"""What fog_scale, aa and shadow_samples cost and change: each default scene at 640x360 / 128
-planes, plain and with fog_scale 0.5 and 0.25, aa 2 and 4 shadow samples, on this machine's CPU
-(or --device).
+"""What fog_scale, aa and shadow_samples cost and change: each default scene (and sun_sweep's
+frame 239) at 640x360 / 128 planes, plain and with fog_scale 0.5 and 0.25, aa 2, 4 shadow
+samples, and 4 shadow samples at half the planes, on this machine's CPU (or --device).
 
-    python bench/modes.py [--device cpu] [--planes 128] [--repeats 3]
+    python bench/modes.py [--device cpu] [--planes 128] [--repeats 3] [--scenes dusty_room,...]
 
 Frame time: the median of ``repeats`` frames after a warm-up, the modes taken in turns, each by
 a Renderer of its own (as a sequence renders one mode throughout). Error:
@@ -24,7 +24,19 @@ from fogvol.reference import relative_rmse
 from fogvol.render import Renderer
 
 MODES = {"plain": {}, "fog_scale 0.5": dict(fog_scale=0.5), "fog_scale 0.25": dict(fog_scale=0.25), "aa 2": dict(aa=2),
-         "shadow_samples 4": dict(shadow_samples=4)}
+         "shadow_samples 4": dict(shadow_samples=4), "shadow_samples 4, planes / 2": dict(shadow_samples=4, halve=True)}
+
+
+def settings(kw: dict, planes: int) -> dict:
+    """Renderer.render's keywords for a mode at ``planes``."""
+    kw = dict(kw)
+    return dict(kw, planes=planes // 2 if kw.pop("halve", False) else planes)
+
+
+def load(name: str):
+    if name == "sun_sweep":  # the frame where its shaft is seen side on
+        return fv.load_scene(scene_path(name)).frame(239)
+    return fv.load_scene(scene_path(name))
 
 
 def main():
@@ -32,21 +44,22 @@ def main():
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--planes", type=int, default=128)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scenes", default=",".join(SCENES + ["sun_sweep"]), help="comma-separated scene names")
     args = ap.parse_args()
-    tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 16, 8, 8, 18],
+    tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 28, 8, 8, 18],
                 title=f"640x360 / {args.planes} planes on {args.device}")
-    for name in SCENES:
-        sc = fv.load_scene(scene_path(name))
+    for name in args.scenes.split(","):
+        sc = load(name)
         Rs = {m: Renderer(sc, device=args.device) for m in MODES}
         truth = Rs["plain"].render(planes=4 * args.planes).fog
         times = {m: [] for m in MODES}
         fogs = {}
         for m, kw in MODES.items():
-            fogs[m] = Rs[m].render(planes=args.planes, **kw).fog  # warm-up: kernels, shadow maps
+            fogs[m] = Rs[m].render(**settings(kw, args.planes)).fog  # warm-up: kernels, shadow maps
         for _ in range(args.repeats):
             for m, kw in MODES.items():
                 t = time.perf_counter()
-                Rs[m].render(planes=args.planes, **kw)
+                Rs[m].render(**settings(kw, args.planes))
                 times[m].append(time.perf_counter() - t)
         base = statistics.median(times["plain"])
         for m in MODES:
