@@ -37,3 +37,18 @@ def test_background_seen_through_the_fog(replay):
     want = black.beauty.astype(np.float64) + np.where(far[..., None], seen, 0.0)
     assert np.abs(got.beauty - want).max() <= 1e-6 * want.max()
     assert np.array_equal(got.beauty[~far], black.beauty[~far])
+
+
+@pytest.mark.parametrize("name", ["dusty_room", "stage_spot", "lantern_omni"])
+@pytest.mark.parametrize("replay", [False, True])
+def test_a_surfaces_only_light_lights_the_surfaces_as_a_volumetric_one(name, replay):
+    # a light that is not volumetric runs a kernel of its own (the depth first, no planes): the
+    # surfaces it lights are those the same light lights with its fog, in every precision
+    sc = small(fv.load_scene(scene_path(name)), 96, 54)
+    flat = sc.replace(lights=[light.replace(volumetric=False) for light in sc.lights])
+    for precision in ("fp32", "fp24"):
+        want = Renderer(sc, threads=1, options=RenderOptions(replay=replay)).render(planes=16, precision=precision)
+        got = Renderer(flat, threads=1, options=RenderOptions(replay=replay)).render(planes=16, precision=precision)
+        assert np.abs(want.surface).max() > 0
+        assert np.array_equal(got.surface, want.surface)
+        assert not got.fog.any() and np.array_equal(got.depth, want.depth)

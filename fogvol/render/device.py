@@ -178,6 +178,19 @@ def clip_interval(c: wp.vec4, v: wp.vec3, s0: float, s1: float):
 
 
 @wp.func(inline=True)
+def inside_clips(p: wp.vec3, c0: wp.vec4, c1: wp.vec4, c2: wp.vec4, c3: wp.vec4, c4: wp.vec4, c5: wp.vec4):
+    # whether the view-space point p is inside the six clip planes (c . (p, 1) <= 0, as
+    # clip_interval keeps a ray's depths)
+    d0 = wp.max(fma(c0[2], p[2], fma(c0[1], p[1], fma(c0[0], p[0], c0[3]))),
+                fma(c1[2], p[2], fma(c1[1], p[1], fma(c1[0], p[0], c1[3]))))
+    d1 = wp.max(fma(c2[2], p[2], fma(c2[1], p[1], fma(c2[0], p[0], c2[3]))),
+                fma(c3[2], p[2], fma(c3[1], p[1], fma(c3[0], p[0], c3[3]))))
+    d2 = wp.max(fma(c4[2], p[2], fma(c4[1], p[1], fma(c4[0], p[0], c4[3]))),
+                fma(c5[2], p[2], fma(c5[1], p[1], fma(c5[0], p[0], c5[3]))))
+    return wp.max(d0, wp.max(d1, d2)) <= 0.0
+
+
+@wp.func(inline=True)
 def light_interval(v: wp.vec3, near: float, far: float, c0: wp.vec4, c1: wp.vec4, c2: wp.vec4, c3: wp.vec4,
                    c4: wp.vec4, c5: wp.vec4):
     # the view depths [s0, s1] of the ray s v inside the camera's near and far and the light

@@ -29,7 +29,7 @@ from ..uberlight import LightParams
 from ..uberlight.shader import light_parts
 from ..uberlight.features import Features
 from .device import (LightFrame, Split, View, image_plane, interleaved, light_interval, lower_bound, plane_sample,
-                     radial_slab, slab, slab_sample, slab_start, sphere_interval, udiv)
+                     inside_clips, radial_slab, slab, slab_sample, slab_start, sphere_interval, udiv)
 from .scattering import scattering_functions
 
 # A slab longer than this fraction of its least distance q from an inverse-square light takes the
@@ -40,7 +40,7 @@ RADIAL_SPAN = 0.1
 
 
 def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions,
-                 radial: bool = False, shadow_samples: int = 1):
+                 radial: bool = False, shadow_samples: int = 1, surfaces_only: bool = False):
     """The plane kernel of a light of feature set ``F``. ``hg``: Henyey-Greenstein phase;
     ``stats``: per-plane fragment counters; ``equi``: the planes' bounds are searched (equiangular
     placement) rather than computed from a uniform spacing; ``chunked``: each launch row is a
@@ -49,14 +49,16 @@ def plane_kernel(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, 
     to fill a GPU with one thread per pixel; ``radial``: the light falls off with the inverse
     square of its distance, which each slab integrates exactly (see ``radial_slab``);
     ``shadow_samples`` > 1: a slab whose unoccluded fraction differs between its ends and its
-    sample takes the mean of that many (see ``march``)."""
+    sample takes the mean of that many (see ``march``); ``surfaces_only``: a light that is not
+    volumetric, which lights the surfaces and has no planes (not chunked)."""
     vis = shadow_samples if F.occlusion and shadow_samples > 1 else 0
-    key = (F.key(), hg, stats, equi, chunked, radial, vis) + options.kernel_key()
-    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options, radial, vis))
+    key = (F.key(), hg, stats, equi, chunked, radial, vis, surfaces_only) + options.kernel_key()
+    return specialized("plane", key, lambda: _build(F, hg, stats, equi, chunked, options, radial, vis,
+                                                    surfaces_only))
 
 
 def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, options: RenderOptions, radial: bool,
-           vis: int = 0):
+           vis: int = 0, surfaces_only: bool = False):
     parts = light_parts(F)
     light, light_seen, unoccluded_at = parts.light, parts.light_seen, parts.unoccluded_at
     O = shader_ops(F.precision, F.rounding, F.hardware_fp32)
@@ -349,6 +351,19 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         parallel = int(wp.static(1 if F.parallel else 0))
         if wp.static(full):
             parallel = lp.parallel
+        if wp.static(surfaces_only):
+            # no planes: the depth buffer first (every sample of an aa frame's surfaces runs
+            # this), then whether the surface point lies inside the light volume's clip planes
+            # (where light_interval's [s0, s1] would hold it), then its light
+            s_surf = depth[py, px]
+            if s_surf < view.far:
+                sxy = image_plane(view, px, py)
+                v = wp.vec3(sxy[0], sxy[1], -1.0)
+                if inside_clips(s_surf * v, fr.clip0, fr.clip1, fr.clip2, fr.clip3, fr.clip4, fr.clip5):
+                    lr = wp.length(v)
+                    dl = fr.dir_f + sxy[0] * fr.dir_x + sxy[1] * fr.dir_y
+                    surface(fr, lp, normal, albedo, surf, px, py, dl, dl * (1.0 / lr), lr, s_surf, parallel)
+            return
         sxy = image_plane(view, px, py)
         v = wp.vec3(sxy[0], sxy[1], -1.0)
         lr = wp.length(v)

@@ -155,11 +155,12 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
     fr = light_frame(light, ctx.cam, fp, ps, ctx.medium, fs.precision, fs.rounding, shadow_map, fs.jitter,
                      options.reach_margin)
     x0, y0, x1, y1 = fp.rect
-    chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if ctx.split_planes else None
+    chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if ctx.split_planes and light.volumetric \
+        else None
     n_chunks = 1 if chunks is None else chunks.most
     kernel = plane_kernel(F, hg=(ctx.medium.g != 0.0) or fs.full, stats=fs.stats, equi=ps.kind == "equiangular",
                           chunked=n_chunks > 1, options=options, radial=fs.exact_slabs and inverse_square(light),
-                          shadow_samples=fs.shadow_samples)
+                          shadow_samples=fs.shadow_samples, surfaces_only=not light.volumetric)
     b = ps.bounds
     b = np.append(b, b[-1])  # the last slab ends at the last bound for any offset (see slab_start)
     bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)
