@@ -35,3 +35,22 @@ def write_scene(tmp_path):
         return str(p)
 
     return write
+
+
+def resolve_samples(n, fog_hi, surf_hi, depth_hi):
+    """fogvol.render.resample's resolve alone: upsample_resolve of fog given at the samples'
+    resolution (each sample then takes its own fog), a black background. (fog, surface, beauty,
+    depth) of the n x n smaller image, as numpy arrays."""
+    import warp as wp
+
+    from fogvol.render.device import View
+    from fogvol.render.resample import DEPTH_SIGMA, upsample_resolve
+
+    H, W = depth_hi.shape[0] // n, depth_hi.shape[1] // n
+    out = [wp.empty((H, W), dtype=t, device="cpu") for t in (wp.vec3, wp.vec3, wp.vec3, float)]
+    fog = wp.array(fog_hi, dtype=wp.vec3, device="cpu")
+    depth = wp.array(depth_hi, dtype=float, device="cpu")
+    wp.launch(upsample_resolve, dim=(H, W), inputs=[0, n, fog, depth, DEPTH_SIGMA, 1, View(), wp.vec3(0.0), 0.0,
+                                                    wp.array(surf_hi, dtype=wp.vec3, device="cpu"), depth] + out,
+              device="cpu")
+    return [o.numpy() for o in out]

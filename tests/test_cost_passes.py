@@ -13,8 +13,8 @@ from fogvol.cost.model import scene_cost
 from fogvol.cost.passes import (resample_passes, resolve_listing, resolve_values, upsample_listing,
                                 upsample_values)
 from fogvol.render import Renderer
-from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, resolve_samples
-from conftest import run_cli, scene_path, small
+from fogvol.render.resample import DEPTH_SIGMA, joint_upsample
+from conftest import resolve_samples, run_cli, scene_path, small
 
 
 def _warp_upsample(fog, dlo, dhi, nearest):
@@ -46,16 +46,15 @@ def test_upsample_listing_computes_the_kernels_pixels(sizes, nearest):
 def test_resolve_listing_computes_the_kernels_pixels(aa):
     rng = np.random.default_rng(1)
     H, W = 4, 5
-    hi = [rng.random((H * aa, W * aa, 3)).astype(np.float32) for _ in range(3)]
+    fog_hi, surf_hi = (rng.random((H * aa, W * aa, 3)).astype(np.float32) for _ in range(2))
     depth = (1 + 10 * rng.random((H * aa, W * aa))).astype(np.float32)
-    out = [wp.empty((H, W), dtype=t, device="cpu") for t in (wp.vec3, wp.vec3, wp.vec3, float)]
-    args = [wp.array(a, dtype=wp.vec3) for a in hi] + [wp.array(depth, dtype=float)]
-    wp.launch(resolve_samples, dim=(H, W), inputs=[0, aa] + args + out, device="cpu")
+    fog, surf, beauty, d = resolve_samples(aa, fog_hi, surf_hi, depth)
     L = resolve_listing(aa)
-    regs = Interpreter(L.program, "fp32").run(*resolve_values(L, aa, *hi, depth))
-    for reg, layer in (("oC0", out[2]), ("oC1", out[0]), ("oC2", out[1])):  # beauty, fog, surface
-        assert np.allclose(regs[reg][:, :3], layer.numpy().reshape(-1, 3), rtol=1e-6, atol=0)
-    assert np.array_equal(regs["oC3"][:, 0], out[3].numpy().ravel())
+    # the surfaces' beauty is their surface where the background is black
+    regs = Interpreter(L.program, "fp32").run(*resolve_values(L, aa, fog_hi, surf_hi, surf_hi, depth))
+    for reg, layer in (("oC0", beauty), ("oC1", fog), ("oC2", surf)):
+        assert np.allclose(regs[reg][:, :3], layer.reshape(-1, 3), rtol=1e-6, atol=0)
+    assert np.array_equal(regs["oC3"][:, 0], d.ravel())
 
 
 def test_pass_counts_are_the_hand_counted_ones():

@@ -10,8 +10,8 @@ import fogvol as fv
 from fogvol.launch import Bands
 from fogvol.reference import airlight_image, away_from_light, beside_the_rays, relative_rmse
 from fogvol.render import Renderer
-from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, resolve_samples, spread_counts
-from conftest import scene_path
+from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, spread_counts
+from conftest import resolve_samples, scene_path
 
 
 def _upsample(fog_lo, depth_lo, depth_hi, nearest=0):
@@ -52,18 +52,15 @@ def test_upsampling_is_bilinear_where_the_depth_is_flat():
 def test_resolve_is_the_box_mean_and_the_nearest_depth():
     rng = np.random.default_rng(1)
     n, H, W = 3, 4, 5
-    hi = [rng.random((H * n, W * n, 3)).astype(np.float32) for _ in range(3)]
+    fog_hi, surf_hi = (rng.random((H * n, W * n, 3)).astype(np.float32) for _ in range(2))
     depth = (1 + 10 * rng.random((H * n, W * n))).astype(np.float32)
-    out = [wp.empty((H, W), dtype=t, device="cpu") for t in (wp.vec3, wp.vec3, wp.vec3, float)]
-    args = [wp.array(a, dtype=wp.vec3, device="cpu") for a in hi] + [wp.array(depth, dtype=float, device="cpu")]
-    wp.launch(resolve_samples, dim=(H, W), inputs=[0, n] + args + out, device="cpu")
 
     def box(a):
         return a.reshape(H, n, W, n, -1).mean(axis=(1, 3))
 
-    fog, surf, beauty, d = (o.numpy() for o in out)
-    assert np.allclose(fog, box(hi[0]), rtol=1e-5) and np.allclose(surf, box(hi[1]), rtol=1e-5)
-    assert np.allclose(beauty, box(hi[2] + hi[0]), rtol=1e-5)  # the surfaces' beauty plus the fog
+    fog, surf, beauty, d = resolve_samples(n, fog_hi, surf_hi, depth)
+    assert np.allclose(fog, box(fog_hi), rtol=1e-5) and np.allclose(surf, box(surf_hi), rtol=1e-5)
+    assert np.allclose(beauty, box(surf_hi + fog_hi), rtol=1e-5)  # the surfaces plus the fog
     assert np.array_equal(d, depth.reshape(H, n, W, n).min(axis=(1, 3)))
 
 
@@ -76,11 +73,13 @@ def test_cost_layers_keep_the_frames_fragments():
     assert np.allclose(out[0].numpy(), np.kron(fill_lo, np.ones((2, 2))) / 4)
 
 
-def test_aa_is_the_larger_frame_resolved():
+@pytest.mark.parametrize("background", [(0.0, 0.0, 0.0), (0.2, 0.5, 1.25)], ids=["black", "lit background"])
+def test_aa_is_the_larger_frame_resolved(background):
     # surfaces, depth and beauty of aa=2 are those of the frame at twice the resolution, box
-    # filtered (depth: the nearest); its fog is shaded once per output pixel
+    # filtered (depth: the nearest); its fog is shaded once per output pixel; the background,
+    # seen through the fog past the far plane, composited sample by sample
     sc = fv.load_scene(scene_path("stage_spot"))
-    sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)), render=sc.render.replace(background=background))
     big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(96, 54)))).render(planes=32)
     R = Renderer(sc)
     aa = R.render(planes=32, aa=2)
@@ -92,7 +91,10 @@ def test_aa_is_the_larger_frame_resolved():
     assert np.allclose(aa.surface, box(big.surface), rtol=1e-5, atol=1e-7)
     assert np.array_equal(aa.depth, big.depth.reshape(27, 2, 48, 2).min(axis=(1, 3)))
     assert aa.fragments_shaded == pytest.approx(plain.fragments_shaded, rel=1e-6)
-    assert relative_rmse(aa.beauty - aa.fog, box(big.surface)) < 1e-5  # beauty = fog + surfaces
+    # beauty = fog + surfaces (+ the background where a sample sees it)
+    assert relative_rmse(aa.beauty - aa.fog, box(big.beauty - big.fog)) < 1e-5
+    if any(background):
+        assert (big.depth >= sc.camera.far).any() and not np.allclose(big.beauty - big.fog, big.surface)
     # fog away from the silhouettes is the plain frame's fog (shaded at the output resolution,
     # taken by the samples of each pixel as they are)
     flat = np.abs(box(big.depth) - aa.depth) < 1e-3 * aa.depth

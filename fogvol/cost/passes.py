@@ -2,16 +2,16 @@
 and what they cost.
 
 fogvol.render.resample makes such a frame from a surfaces frame at aa x aa the output's
-resolution and a fog frame at fog_scale of it, then runs two full-screen passes, each a Warp
-kernel with a listing here that computes the same pixels:
+resolution and a fog frame at fog_scale of it, then upsamples the fog and resolves the samples
+(one Warp kernel, upsample_resolve). An R3x0 would run that as two full-screen passes, each with
+a listing here that computes the same pixels:
 
 * the upsampling (``joint_upsample``): one fragment per surfaces pixel, 9 point fetches (four
   neighbours' fog and depth, the pixel's depth) and the depth-guided weights
   (``upsample_listing``: the bilinear form, or with ``nearest`` the form for fog shaded at the
   output's resolution);
-* the resolve (``resolve_samples``, only where aa > 1): one fragment per output pixel, writing
-  beauty, fog, surface and depth to four render targets from its aa x aa samples
-  (``resolve_listing``).
+* the resolve (where aa > 1): one fragment per output pixel, writing beauty, fog, surface and
+  depth to four render targets from its aa x aa samples (``resolve_listing``).
 
 A listing that does not fit ps_2_0 (the resolve at aa 3 and 4 fetches more than 32 texels) is
 costed as fogvol.cost.split's passes, as the fog-plane shaders are. Each fragment of a pass costs
@@ -53,7 +53,7 @@ def upsample_listing(nearest: bool = False) -> Listing:
 
 
 def resolve_listing(aa: int) -> Listing:
-    """fogvol.render.resample.resolve_samples at aa x aa samples: beauty (oC0), fog (oC1), surface
+    """fogvol.render.resample's resolve at aa x aa samples: beauty (oC0), fog (oC1), surface
     (oC2) as the samples' mean, depth (oC3) as their nearest. HI0 is the first sample's texture
     coordinate, OFF<k> the k-th sample's offset from it."""
     lines = []

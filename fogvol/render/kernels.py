@@ -53,6 +53,19 @@ def primary_rays(view: View, x0: int, y0: int, mesh: wp.uint64, has_mesh: int, f
     albedo[py, px] = alb
 
 
+@wp.func
+def background_seen(view: View, px: int, py: int, d: float, background: wp.vec3, sigma_t: float):
+    # the background lies beyond the far plane, seen through the fog where the depth buffer holds
+    # the far plane; a black one adds nothing (skipping its exponential takes lantern_omni's
+    # one-core composite from 5.8 to 3.7 ms)
+    lit = background[0] != 0.0 or background[1] != 0.0 or background[2] != 0.0
+    if lit and d >= view.far:
+        sxy = image_plane(view, px, py)
+        lr = wp.sqrt(sxy[0] * sxy[0] + sxy[1] * sxy[1] + 1.0)
+        return background * wp.exp(-sigma_t * view.far * lr)
+    return wp.vec3(0.0)
+
+
 @wp.kernel(enable_backward=False, module="unique")
 def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float, fog: wp.array2d(dtype=wp.vec3),
               surf: wp.array2d(dtype=wp.vec3), depth: wp.array2d(dtype=float), beauty: wp.array2d(dtype=wp.vec3),
@@ -72,15 +85,7 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
             C = C + partial[k, qy, qx]
         f = f + C
         fog[py, px] = f
-    c = f + surf[py, px]
-    # the background lies beyond the far plane, seen through the fog; a black one adds nothing
-    # (skipping its exponential takes lantern_omni's one-core composite from 5.8 to 3.7 ms)
-    lit = background[0] != 0.0 or background[1] != 0.0 or background[2] != 0.0
-    if lit and depth[py, px] >= view.far:
-        sxy = image_plane(view, px, py)
-        lr = wp.sqrt(sxy[0] * sxy[0] + sxy[1] * sxy[1] + 1.0)
-        c = c + background * wp.exp(-sigma_t * view.far * lr)
-    beauty[py, px] = c
+    beauty[py, px] = f + surf[py, px] + background_seen(view, px, py, depth[py, px], background, sigma_t)
 
 
 @wp.kernel(enable_backward=False, module="unique")

@@ -317,7 +317,11 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                 s_surf: float, parallel: int):
         # the diffuse surface at the depth buffer's depth, lit by the light and seen through the
         # fog, added to the surface layer; its point is offset along the normal by the shadow
-        # map's texel footprint
+        # map's texel footprint. A black surface adds nothing and is not lit (a split frame's fog
+        # render has black meshes: fogvol.render.resample)
+        alb = albedo[py, px]
+        if alb[0] == 0.0 and alb[1] == 0.0 and alb[2] == 0.0:
+            return
         P = fr.origin + s_surf * dl
         n = fr.to_light * normal[py, px]
         dist = wp.length(P)
@@ -334,7 +338,7 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
             dc = distance_and_cos(P, dir_u, fr, parallel)
             att = ex2(mul_(mad(lr, s_surf, dc[0]), fr.att_log2))
             k_d = mul_(mul_(ndl, att), 0.31830988618379067)
-            wp.atomic_add(surf, py, px, scl3(mul3(albedo[py, px], E), k_d))
+            wp.atomic_add(surf, py, px, scl3(mul3(alb, E), k_d))
 
     @wp.kernel(enable_backward=False, module="unique", cuda_max_registers=options.cuda_max_registers,
                module_options={"fuse_fp": F.precision == "fp32"})

@@ -144,6 +144,9 @@ class Renderer:
         self._compile_seconds = 0.0
         self.counters = RendererCounters()
         self._split: dict = {}  # the surfaces' and the fog's Renderers of a split frame
+        # False: no composite where no chunked light needs one (its beauty layer is left
+        # unwritten): a split frame's surfaces render, whose beauty combine makes
+        self.composites = True
         self._build_meshes(scene)
 
     # -- scene ---------------------------------------------------------------------------------
@@ -418,8 +421,9 @@ class Renderer:
         # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
         # under the GIL) would otherwise be a good part of the work
         folded = setups[last] if last is not None else None
-        self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
-                          bands=self.threads)
+        if self.composites or folded is not None:
+            self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
+                              bands=self.threads)
         depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
         return self._result(t0, buf.outputs(), to_host, fs, light_stats,
                             kept=(False, False, False, depth_kept, False, False))
@@ -472,9 +476,10 @@ class Renderer:
                                                self._sums_inputs(setup, b)))
             light_stats.append(self._light_stats(setup, fs))
         folded = setups[last] if last is not None else None
-        name = ("composite", tuple(sc.render.background), float(sc.medium.sigma_t))
-        ops.append(self._replay.record(name, (view, b, folded), composite, b.depth.shape,
-                                       self._composite_inputs(view, b, folded)))
+        if self.composites or folded is not None:
+            name = ("composite", tuple(sc.render.background), float(sc.medium.sigma_t))
+            ops.append(self._replay.record(name, (view, b, folded), composite, b.depth.shape,
+                                           self._composite_inputs(view, b, folded)))
         run_ops(ops)
         # (a replay needs no primary rays: the same camera and meshes; without a flush the ops are
         # the whole frame's, so a traced frame's first op is its primary launch)
@@ -499,6 +504,7 @@ class Renderer:
             if r is None:
                 r = self._split[part] = Renderer(sc, device=self.device.alias, threads=self.threads,
                                                  reuse_shadow_maps=self.reuse_shadow_maps, options=self.options)
+                r.composites = part == "fog"  # the surfaces' beauty is composited by combine
             else:
                 r.set_scene(sc)
             frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
@@ -506,7 +512,8 @@ class Renderer:
                                     shadow_samples=fs.shadow_samples, stats=fs.stats and part == "fog", full=fs.full,
                                     to_host=False)
             self._compile_seconds += r._compile_seconds
-        out = combine(frames["fog"], frames["surface"], self.scene.camera.resolution, fs.aa, self.device, self.bands)
+        out = combine(frames["fog"], frames["surface"], self._split["surface"]._view(), self.scene.camera.resolution,
+                      fs.aa, self.scene.render.background, self.scene.medium.sigma_t, self.device, self.bands)
         layers = (out.beauty, out.fog, out.surface, out.depth, out.fill, out.shaded)
         return self._result(t0, layers, to_host, fs, frames["fog"].lights, kept=False)
 

@@ -26,27 +26,36 @@ from dataclasses import dataclass
 
 import warp as wp
 
+from .device import View
+from .kernels import background_seen
+
 DEPTH_SIGMA = 0.05  # relative depth difference at which a fog sample's weight halves (1 / (1 + g^4))
 
 
-@wp.kernel(enable_backward=False, module="unique")
-def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
-                   depth_hi: wp.array2d(dtype=float), sigma: float, nearest: int, out: wp.array2d(dtype=wp.vec3)):
-    # nearest = 1: the one neighbour of matching depth nearest the pixel (the fog pixel it lies in,
-    # away from depth edges), for fog shaded at the output's resolution (aa): a bilinear filter
-    # there would blur it
-    ty, x = wp.tid()
-    y = ty + y0
+@wp.func
+def upsampled(fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float), d: float, x: int, y: int,
+              W: int, H: int, sigma: float, nearest: int):
+    # the fog at pixel (x, y) of a W x H grid whose depth is d, from the fog's grid and depths.
+    # nearest = 1: the one neighbour of matching depth nearest the pixel (the fog pixel it lies
+    # in, away from depth edges), for fog shaded at the output's resolution (aa): a bilinear
+    # filter there would blur it
     hl = fog.shape[0]
     wl = fog.shape[1]
+    inv_gap = 1.0 / (sigma * wp.max(d, 1.0e-30))
+    if nearest != 0:
+        # the fog pixel the sample lies in has the largest bilinear weight of the four (strictly,
+        # for 1 to 4 samples a side): where its depth matches, it is the one the loop would take
+        xc = x * wl / W
+        yc = y * hl / H
+        if wp.abs(depth_lo[yc, xc] - d) * inv_gap < 1.0:
+            return fog[yc, xc]
     # the pixel centre in the low-resolution grid, and its four bilinear neighbours
-    u = (float(x) + 0.5) * float(wl) / float(out.shape[1]) - 0.5
-    v = (float(y) + 0.5) * float(hl) / float(out.shape[0]) - 0.5
+    u = (float(x) + 0.5) * float(wl) / float(W) - 0.5
+    v = (float(y) + 0.5) * float(hl) / float(H) - 0.5
     gx = int(wp.floor(u))
     gy = int(wp.floor(v))
     fx = u - float(gx)
     fy = v - float(gy)
-    d = depth_hi[y, x]
     acc = wp.vec3(0.0)
     wsum = float(0.0)
     best = wp.vec3(0.0)
@@ -61,7 +70,7 @@ def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d
         wx = wp.where(dx == 0, 1.0 - fx, fx)
         wy = wp.where(dy == 0, 1.0 - fy, fy)
         dl = depth_lo[yi, xi]
-        gap = wp.abs(dl - d) / (sigma * wp.max(d, 1.0e-30))
+        gap = wp.abs(dl - d) * inv_gap
         g2 = gap * gap
         w = wx * wy / (1.0 + g2 * g2)
         acc = acc + w * fog[yi, xi]
@@ -73,21 +82,35 @@ def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d
             near_w = wx * wy
             near = fog[yi, xi]
     if nearest != 0 and near_w >= 0.0:
-        out[y, x] = near
-    elif wsum > 1.0e-4:
-        out[y, x] = acc / wsum
-    else:
-        out[y, x] = best
+        return near
+    if wsum > 1.0e-4:
+        return acc / wsum
+    return best
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def resolve_samples(y0: int, n: int, fog_hi: wp.array2d(dtype=wp.vec3), surf_hi: wp.array2d(dtype=wp.vec3),
-                    beauty_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float),
-                    fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3), beauty: wp.array2d(dtype=wp.vec3),
-                    depth: wp.array2d(dtype=float)):
-    # an output pixel from its n x n samples: colours by their mean, depth by the nearest
+def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
+                   depth_hi: wp.array2d(dtype=float), sigma: float, nearest: int, out: wp.array2d(dtype=wp.vec3)):
+    # the upsampling alone, pixel by pixel of depth_hi's grid (the cost model's listing mirrors it)
     ty, x = wp.tid()
     y = ty + y0
+    out[y, x] = upsampled(fog, depth_lo, depth_hi[y, x], x, y, out.shape[1], out.shape[0], sigma, nearest)
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def upsample_resolve(y0: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
+                     sigma: float, nearest: int, view_hi: View, background: wp.vec3, sigma_t: float,
+                     surf_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float),
+                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3), beauty: wp.array2d(dtype=wp.vec3),
+                     depth: wp.array2d(dtype=float)):
+    # an output pixel from its n x n samples, each sample's fog upsampled where it is needed and
+    # its beauty composited here (the surfaces' render makes none): colours by their mean, depth
+    # by the nearest. Fog given at the samples' resolution (nearest = 1, its own depths) is
+    # taken as it is: this is then the resolve alone
+    ty, x = wp.tid()
+    y = ty + y0
+    H = depth_hi.shape[0]
+    W = depth_hi.shape[1]
     f = wp.vec3(0.0)
     s = wp.vec3(0.0)
     b = wp.vec3(0.0)
@@ -95,10 +118,13 @@ def resolve_samples(y0: int, n: int, fog_hi: wp.array2d(dtype=wp.vec3), surf_hi:
     for k in range(n * n):
         yi = y * n + k / n
         xi = x * n + k % n
-        f = f + fog_hi[yi, xi]
-        s = s + surf_hi[yi, xi]
-        b = b + beauty_hi[yi, xi] + fog_hi[yi, xi]
-        d = wp.min(d, depth_hi[yi, xi])
+        dk = depth_hi[yi, xi]
+        fk = upsampled(fog_lo, depth_lo, dk, xi, yi, W, H, sigma, nearest)
+        f = f + fk
+        sk = surf_hi[yi, xi]
+        s = s + sk
+        b = b + (sk + background_seen(view_hi, xi, yi, dk, background, sigma_t)) + fk
+        d = wp.min(d, dk)
     inv = 1.0 / float(n * n)
     fog[y, x] = f * inv
     surf[y, x] = s * inv
@@ -138,10 +164,12 @@ class SplitLayers:
     shaded: wp.array
 
 
-def combine(fog_frame, surf_frame, resolution: tuple, aa: int, device, bands) -> SplitLayers:
+def combine(fog_frame, surf_frame, surf_view, resolution: tuple, aa: int, background, sigma_t: float, device,
+            bands) -> SplitLayers:
     """The output layers from the fog Renderer's frame and the surfaces Renderer's (both with
-    their layers on ``device``, as from render(to_host=False)); each launch in the CPU's row
-    ``bands`` (fogvol.launch.Bands)."""
+    their layers on ``device``, as from render(to_host=False); the surfaces' frame's beauty is
+    not read: it is composited here, from its ``surf_view``, the scene's ``background`` and the
+    medium's ``sigma_t``); each launch in the CPU's row ``bands`` (fogvol.launch.Bands)."""
     W, H = resolution
 
     def run(kernel, shape, inputs):
@@ -150,15 +178,12 @@ def combine(fog_frame, surf_frame, resolution: tuple, aa: int, device, bands) ->
 
         bands.run(kernel, shape[0], launch)
 
-    hi = surf_frame.depth.shape
-    fog_hi = wp.empty(hi, dtype=wp.vec3, device=device)
     nearest = int(fog_frame.depth.shape == (H, W))
-    run(joint_upsample, hi, [fog_frame.fog, fog_frame.depth, surf_frame.depth, DEPTH_SIGMA, nearest, fog_hi])
     out = SplitLayers(*(wp.empty((H, W), dtype=t, device=device) for t in (wp.vec3, wp.vec3, wp.vec3, float, float,
                                                                               float)))
-    # the surfaces Renderer's beauty is its surfaces and the background seen through the fog
-    run(resolve_samples, (H, W), [aa, fog_hi, surf_frame.surface, surf_frame.beauty, surf_frame.depth, out.fog,
-                                  out.surface, out.beauty, out.depth])
+    run(upsample_resolve, (H, W), [aa, fog_frame.fog, fog_frame.depth, DEPTH_SIGMA, nearest, surf_view,
+                                   wp.vec3(*background), float(sigma_t), surf_frame.surface, surf_frame.depth, out.fog,
+                                   out.surface, out.beauty, out.depth])
     run(spread_counts, (H, W), [fog_frame.fill, fog_frame.shaded, out.fill, out.shaded])
     return out
 
@@ -166,10 +191,14 @@ def combine(fog_frame, surf_frame, resolution: tuple, aa: int, device, bands) ->
 def split_scenes(scene, fog_scale: float, aa: int) -> tuple:
     """(surfaces, fog): the scenes of a split frame's two Renderers, each rendering its part
     without splitting again; the surfaces' at aa x aa the output's resolution with every light
-    lighting surfaces only, the fog's at fog_scale of it."""
+    lighting surfaces only, the fog's at fog_scale of it with black meshes (no surfaces lit)."""
     W, H = scene.camera.resolution
     plain = scene.render.replace(fog_scale=1.0, aa=1)
     surf = scene.replace(camera=scene.camera.replace(resolution=(W * aa, H * aa)), render=plain,
                          lights=[l.replace(volumetric=False) if l.volumetric else l for l in scene.lights])
-    fog = scene.replace(camera=scene.camera.replace(resolution=fog_resolution((W, H), fog_scale)), render=plain)
+    # the fog's meshes are black: they cut the planes and cast shadows, and the kernel does not
+    # light a black surface, which this frame takes from the surfaces' render instead
+    black = [m.replace(albedo=(0.0, 0.0, 0.0)) for m in scene.meshes]
+    fog = scene.replace(camera=scene.camera.replace(resolution=fog_resolution((W, H), fog_scale)), render=plain,
+                        meshes=black)
     return surf, fog
