@@ -173,7 +173,7 @@ def cmd_render(args) -> int:
 
 def _listing_counts(name: str, model: str):
     from .cost.counts import count
-    from .cost.listings import EXACT_SUFFIX, NAMED, compose, named
+    from .cost.listings import EXACT_SUFFIX, NAMED, SAMPLES_SUFFIX, compose, named
     from .cost.passes import PASS_NAMES, pass_listing
     from .uberlight import features_from_name
 
@@ -182,13 +182,15 @@ def _listing_counts(name: str, model: str):
     elif name in PASS_NAMES:
         prog = pass_listing(name).program
     else:
-        exact = name.endswith(EXACT_SUFFIX)
+        base, _, samples = name.partition(SAMPLES_SUFFIX)
+        exact = base.endswith(EXACT_SUFFIX)
         try:
-            F, hg = features_from_name(name.removesuffix(EXACT_SUFFIX))
+            F, hg = features_from_name(base.removesuffix(EXACT_SUFFIX))
+            samples = int(samples or 1)
         except ValueError as e:
             raise FogvolError(f"unknown listing ({e}); fogvol cost --list names them", field="--listing",
                               value=name) from None
-        prog = compose(F, hg, exact=exact).program
+        prog = compose(F, hg, exact=exact, shadow_samples=samples).program
     return prog, dict(count(prog, model), r3x0_model=model)
 
 
@@ -204,9 +206,10 @@ def _cost_list(args) -> int:
         sc = _apply_overrides(load_scene(path), args)
         for light in sc.lights:
             F = features_of(light, sc.render.precision, shadow=bool(sc.meshes))
-            names.append(listing_name(F, sc.medium.g != 0.0))
+            n = sc.render.shadow_samples if F.occlusion else 1
+            names.append(listing_name(F, sc.medium.g != 0.0, shadow_samples=n))
             if sc.render.exact_slabs and inverse_square(light):
-                names.append(listing_name(F, sc.medium.g != 0.0, exact=True))
+                names.append(listing_name(F, sc.medium.g != 0.0, exact=True, shadow_samples=n))
     print("\n".join(dict.fromkeys(names)))
     return 0
 
@@ -320,6 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shader precision (default: the scene's)")
     c.add_argument("--no-exact-slabs", dest="exact_slabs", action="store_false", default=None,
                    help="cost every plane with the point-sampled listing")
+    c.add_argument("--shadow-samples", type=int, help="N > 1: cost the listing with N shadow samples a slab")
     c.add_argument("--fog-scale", type=float, help="cost the planes at 1, 0.5 or 0.25 of the resolution, "
                    "with the upsampling pass")
     c.add_argument("--aa", type=int, help="N x N samples per pixel (1-4): the upsampling at N x N the "

@@ -13,10 +13,11 @@ from fogvol.cost.counts import count, count_ps20
 from fogvol.cost.r3x0 import schedule
 from fogvol.cost.split import live_temporaries, split
 from fogvol.cost.interp import Interpreter, Texture
-from fogvol.cost.listings import NAMED, ExactSlab, bind, compose, named, named_constants
+from fogvol.cost.listings import NAMED, ExactSlab, SlabSamples, bind, compose, named, named_constants
 from fogvol.precision import round_fp24
 from fogvol.render import medium_constants, shade_fragments
 from fogvol.render.device import radial_slab
+from fogvol.render.scattering import unoccluded_fragments
 from fogvol.shadow import ShadowMapData, map_geometry
 from fogvol.uberlight import evaluate, features_of, light_constants
 
@@ -423,5 +424,41 @@ def test_the_exact_slab_listing_moves_the_fragment_and_weights_it(kw):
         out = Interpreter(lst.program, precision).run(inputs, consts, samplers)["oC0"][:, :3]
         Pm, W, _ = _radial_mirror(P, V, fwd, ex.ends, light.falloffdist, med.sigma_t)
         want = shade_fragments(light, med, Pm, V, precision, shadow_map=sm) * W[:, None]
+        rel = np.abs(out - want).max(axis=1) / np.abs(want).max()
+        assert np.all(np.isfinite(out)) and np.quantile(rel, 0.995) < most and rel.max() < tol
+
+
+# ---------------------------------------------------------------------------------------------- shadow samples
+
+@pytest.mark.parametrize("kw", [dict(type="omni"), dict(), dict(parallelrays=True, roundness=0.0),
+                                dict(blockers=[fv.Blocker(position=(0.1, 0, 2), aim=(0.1, 0.2, 3))])],
+                         ids=["omni", "spot", "parallel", "spot+blocker"])
+def test_the_shadow_samples_listing_takes_the_kernels_fraction(kw):
+    # the unoccluded fraction at the slab's ends and 4 points across it (the Warp lookup at each),
+    # the kernel's choice between the fragment's own and their mean, the Warp shader with that
+    # fraction given: the listing computes the same light; a random shadow map puts edges in
+    # about half of the slabs, so both choices are taken
+    rng = np.random.default_rng(3)
+    med = fv.Medium(sigma_s=0.1, sigma_a=0.02, g=0.4)
+    light = fv.Uberlight(**{**dict(width=0.6, height=0.5, cuton=0.5, nearedge=0.3, cutoff=9, faredge=2), **kw})
+    sm = synthetic_shadow(light)
+    fwd = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    for precision, tol, most in (("fp32", 3e-6, 1.5e-6), ("fp24", 2e-4, 1e-4)):
+        F = features_of(light, precision, shadow=True)
+        lst = compose(F, hg=True, shadow_samples=4)
+        P, V = fragments(light, 2000, rng)
+        P, V = P[V @ fwd > 0.3], V[V @ fwd > 0.3]
+        ss = SlabSamples(tuple(fwd), (-0.3, 0.35), 4)
+        mc = medium_constants(med, light, precision, "nearest")
+        inputs, consts, samplers = bind(lst, light_constants(light, F, sm), mc, P, V, -(V @ np.asarray(mc["par_dir"])),
+                                        samples=ss)
+        out = Interpreter(lst.program, precision).run(inputs, consts, samplers)["oC0"][:, :3]
+        lr = 1.0 / (V @ fwd)
+        u = [unoccluded_fragments(light, (P + (o * lr)[:, None] * V).astype(np.float32), precision, shadow_map=sm)
+             for o in [0.0] + ss.offsets()]
+        edge = (u[1] != u[0]) | (u[2] != u[0])
+        assert 0.2 < edge.mean() < 0.8
+        want = shade_fragments(light, med, P, V, precision, shadow_map=sm,
+                               unoccluded=np.where(edge, np.mean(u[3:], axis=0), u[0]))
         rel = np.abs(out - want).max(axis=1) / np.abs(want).max()
         assert np.all(np.isfinite(out)) and np.quantile(rel, 0.995) < most and rel.max() < tol

@@ -127,3 +127,14 @@ def test_exact_slab_planes_are_those_the_kernels_rule_picks():
     plain = scene_cost(sc.replace(render=sc.render.replace(exact_slabs=False)), planes=32)
     assert plain.lights[0].exact is None and plain.seconds < fc.seconds
     assert plain.totals["shaded"] == fc.totals["shaded"]
+
+
+def test_shadow_samples_are_costed_on_every_shaded_fragment():
+    # ps_2_0 cannot branch: every fragment of a shadowed light pays for the samples' lookups
+    sc = small(fv.load_scene(scene_path("stage_spot")), 160, 90)
+    plain = scene_cost(sc, planes=32)
+    fc = scene_cost(sc.replace(render=sc.render.replace(shadow_samples=4)), planes=32)
+    lc, lp = fc.lights[0], plain.lights[0]
+    assert lc.listing == lp.listing + "/shadow-samples-4"
+    assert lc.counts["ps20_tex_slots"] == lp.counts["ps20_tex_slots"] * 7  # the fragment, 2 ends, 4 samples
+    assert fc.totals["shaded"] == plain.totals["shaded"] and fc.seconds > 2 * plain.seconds

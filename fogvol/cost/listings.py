@@ -111,7 +111,7 @@ def _emit(name: str, lines: list, features=None, hg=False, is_input=None, sample
             if s in temps:
                 first.setdefault(s, k)
                 last[s] = k
-    free = list(range(32))
+    free = list(range(64))  # parse admits 64: beyond 12 is a fit problem the counts report
     active = []
     for s in sorted(temps, key=lambda s: first[s]):
         for a in list(active):
@@ -145,16 +145,56 @@ def _fmt(v: float) -> str:
 EXACT_SUFFIX = "/exact-slabs"
 
 
-def listing_name(F: Features, hg: bool, exact: bool = False) -> str:
-    return "uberlight:" + F.describe() + ("+hg" if hg else "+iso") + (EXACT_SUFFIX if exact else "")
+SAMPLES_SUFFIX = "/shadow-samples-"
 
 
-def compose(F: Features, hg: bool = False, exact: bool = False) -> Listing:
+def listing_name(F: Features, hg: bool, exact: bool = False, shadow_samples: int = 1) -> str:
+    return ("uberlight:" + F.describe() + ("+hg" if hg else "+iso") + (EXACT_SUFFIX if exact else "")
+            + (f"{SAMPLES_SUFFIX}{shadow_samples}" if shadow_samples > 1 else ""))
+
+
+def compose(F: Features, hg: bool = False, exact: bool = False, shadow_samples: int = 1) -> Listing:
     """The fog-plane shader for one feature set, as the render kernel computes it. ``exact``: the
     exact slab of an inverse-square light (the radial_slab block first: the fragment moves to its
-    slab's equiangular middle, every interpolator with it, and is weighted by the slab's integral)."""
+    slab's equiangular middle, every interpolator with it, and is weighted by the slab's integral).
+    ``shadow_samples`` > 1 (a light with a shadow map or blockers): the unoccluded fraction also at
+    the slab's ends and at that many points across it, whose mean replaces the fragment's own
+    where the ends differ from it (branch-free: every fragment pays for all of them)."""
     lines = _lines(F, hg)
-    return _emit(listing_name(F, hg, exact), _exact_slab(lines) if exact else lines, F, hg)
+    if exact:
+        lines = _exact_slab(lines)
+    samples = shadow_samples if F.occlusion and shadow_samples > 1 else 1
+    if samples > 1:
+        lines = _shadow_samples(lines, F, samples)
+    return _emit(listing_name(F, hg, exact, samples), lines, F, hg)
+
+
+def _shadow_samples(body: list, F: Features, n: int) -> list:
+    """The unoccluded fraction at the slab's start and end and at its n sub-slab middles (each
+    point at VS<j> view depth from the fragment's plane, along the ray; the interpolators moved
+    with it, D<X>), then the kernel's choice (march): the fragment's own where both ends agree
+    with it, else the n points' mean (SSN.x = 1 / n). Inserted where the fraction is used."""
+    unocc = _unoccluded_lines(F)
+    used = []
+    for ln in unocc:
+        for sym in re.findall(r"\{(\w+)\}", ln):
+            if _is_input(sym) and sym not in ("P", "VIEW") and sym not in used:
+                used.append(sym)
+    out = ["dp3 {vl}.x, {VIEW}, {FWD}", "rcp {vl}.x, {vl}.x"]
+    for j in range(n + 2):
+        out += [f"mul {{vd}}.x, {{VS{j // 4}}}.{'xyzw'[j % 4]}, {{vl}}.x", f"mad {{sp{j}}}.xyz, {{VIEW}}, {{vd}}.x, {{P}}"]
+        if F.omni:  # the point's distance from the light, for the shadow's depth compare
+            out += [f"dp3 {{sr{j}}}.x, {{sp{j}}}, {{sp{j}}}", f"max {{sr{j}}}.x, {{sr{j}}}.x, {{K0}}.x",
+                    f"rsq {{sd{j}}}.x, {{sr{j}}}.x", f"mul {{sd{j}}}.x, {{sr{j}}}.x, {{sd{j}}}.x"]
+        out += [f"mad {{s{j}_{x.lower()}}}, {{D{x}}}, {{vd}}.x, {{{x}}}" for x in used]
+        moved = {"P": f"sp{j}", "d": f"sd{j}", "un": f"su{j}", **{x: f"s{j}_{x.lower()}" for x in used}}
+        out += [re.sub(r"\{(\w+)\}", lambda m: "{" + moved.get(m.group(1), m.group(1)) + "}", ln) for ln in unocc]
+    out += ["add {st}.x, {su0}.x, -{un}.x", "abs {st}.x, {st}.x", "add {st}.y, {su1}.x, -{un}.x",
+            "abs {st}.y, {st}.y", "add {st}.x, {st}.x, {st}.y", "add {sm}.x, {su2}.x, {su3}.x"]
+    out += [f"add {{sm}}.x, {{sm}}.x, {{su{j}}}.x" for j in range(4, n + 2)]
+    out += ["mul {sm}.x, {sm}.x, {SSN}.x", "cmp {un}.x, -{st}.x, {un}.x, {sm}.x"]
+    at = next(i for i, ln in enumerate(body) if ln.startswith("lrp {lcol}.xyz, {un}.x"))
+    return body[:at] + out + body[at:]
 
 
 def _exact_slab(body: list) -> list:
@@ -171,6 +211,52 @@ def _exact_slab(body: list) -> list:
     body = [re.sub(r"\{(\w+)\}", lambda m: "{" + moved.get(m.group(1), m.group(1)) + "}", ln) for ln in body]
     out = body.index("mov oC0, {e}")
     return head + body[:out] + list(B["radial_weight"]) + body[out:]
+
+
+def _block(name: str, **rename) -> list:
+    """A block's lines with some of its symbols renamed."""
+    return [re.sub(r"\{(\w+)\}", lambda m: "{" + rename.get(m.group(1), m.group(1)) + "}", ln) for ln in blocks()[name]]
+
+
+def _unoccluded_lines(F: Features) -> list:
+    """The lines that leave the fragment's unoccluded fraction in {un}.x: the shadow map's lookup
+    and the blockers, in the Warp shading code's order."""
+    B = blocks()
+    lines: list = []
+    omni, parallel = F.omni, F.parallel
+
+    def add(block, **rename):
+        lines.extend(_block(block, **rename))
+
+    first = True
+    if F.shadow != "none":
+        lines.extend(ln.replace("{dsrc}", "{d}.x" if omni else "{P}.z") for ln in B["shadow_dref"])
+        if omni:
+            add("cube_coords")
+        if F.shadow == "bilinear":
+            if not omni:
+                add("shadow_xy_parallel" if parallel else "shadow_xy_radial")
+            add("shadow_pcf")
+            if omni:
+                add("shadow_clamp_face")
+                add("shadow_atlas")
+            add("shadow_taps")
+        elif omni:
+            add("shadow_nearest_cube")
+        else:
+            add("shadow_nearest_proj")
+        first = False
+    for k, rounded in enumerate(F.blockers):
+        src = f"PBSRC{k}P" if parallel else f"PBSRC{k}"
+        add("blocker", PB=f"PB{k}", PBSRC=src)
+        if rounded:
+            add("clip_rounded", AX=f"BAX{k}", EX=f"BEX{k}")
+        else:
+            add("keep_square", SQA=f"BSQA{k}", SQB=f"BSQB{k}")
+            add("clip_from_keep")
+        add("blocker_first" if first else "blocker_apply", PB=f"PB{k}", PBSRC=src)
+        first = False
+    return lines
 
 
 def _lines(F: Features, hg: bool = False) -> list:
@@ -219,34 +305,7 @@ def _lines(F: Features, hg: bool = False) -> list:
     if F.noise:
         add("noise")
     if F.occlusion:
-        first = True
-        if F.shadow != "none":
-            lines.extend(ln.replace("{dsrc}", "{d}.x" if omni else "{P}.z") for ln in B["shadow_dref"])
-            if omni:
-                add("cube_coords")
-            if F.shadow == "bilinear":
-                if not omni:
-                    add("shadow_xy_parallel" if parallel else "shadow_xy_radial")
-                add("shadow_pcf")
-                if omni:
-                    add("shadow_clamp_face")
-                    add("shadow_atlas")
-                add("shadow_taps")
-            elif omni:
-                add("shadow_nearest_cube")
-            else:
-                add("shadow_nearest_proj")
-            first = False
-        for k, rounded in enumerate(F.blockers):
-            src = f"PBSRC{k}P" if parallel else f"PBSRC{k}"
-            add("blocker", PB=f"PB{k}", PBSRC=src)
-            if rounded:
-                add("clip_rounded", AX=f"BAX{k}", EX=f"BEX{k}")
-            else:
-                add("keep_square", SQA=f"BSQA{k}", SQB=f"BSQB{k}")
-                add("clip_from_keep")
-            add("blocker_first" if first else "blocker_apply", PB=f"PB{k}", PBSRC=src)
-            first = False
+        lines += _unoccluded_lines(F)
         lines.extend(ln.replace("{lcol_in}", "{" + color + "}") for ln in B["occlusion"])
         color = "lcol"
     lines.extend(ln.replace("{lcol_in}", "{" + color + "}") for ln in B["light_out"])
@@ -371,13 +430,37 @@ class ExactSlab:
                 "RAD": (self.falloffdist ** 2, np.pi / 2, np.pi, 1e-12), "ATAN0": ATAN[:4], "ATAN1": ATAN[4:]}
 
 
+@dataclass
+class SlabSamples:
+    """What a shadow-samples listing reads beside the plain one's: the camera's forward axis in
+    light space and the slab's ends less the plane's view depth (as ExactSlab's), and how many
+    points across the slab (``n``)."""
+
+    forward: tuple
+    ends: tuple
+    n: int
+
+    def offsets(self) -> list:
+        """View depths from the plane of the slab's start, its end and its n sub-slab middles."""
+        a, b = self.ends
+        return [a, b] + [a + (m + 0.5) * (b - a) / self.n for m in range(self.n)]
+
+    def constants(self) -> dict:
+        off = self.offsets() + [0.0] * (-len(self.offsets()) % 4)
+        out = {f"VS{k}": tuple(off[4 * k:4 * k + 4]) for k in range(len(off) // 4)}
+        return {**out, "FWD": (*self.forward, 0.0), "SSN": (1.0 / self.n, 0.0, 0.0, 0.0)}
+
+
 def bind(listing: Listing, lc: LightConstants, medium_consts: dict, P, view, par_cos=None,
-         exact: ExactSlab | None = None):
-    """(inputs, constants, samplers) for the interpreter; ``exact`` for an exact-slab listing."""
+         exact: ExactSlab | None = None, samples: SlabSamples | None = None):
+    """(inputs, constants, samplers) for the interpreter; ``exact`` for an exact-slab listing,
+    ``samples`` for a shadow-samples one."""
     vals = interpolated_inputs(lc, P, view, par_cos)
     consts = constant_values(lc, medium_consts)
-    if exact is not None:
-        consts.update(exact.constants())
+    for extra in (exact, samples):
+        if extra is not None:
+            consts.update(extra.constants())
+    if exact is not None or samples is not None:
         ahead = interpolated_inputs(lc, np.asarray(P, np.float64) + np.asarray(view, np.float64), view, par_cos)
         vals.update({"D" + k: ahead[k] - v for k, v in vals.items() if k not in ("P", "VIEW")})
     inputs = {reg: vals[sym] for reg, sym in listing.inputs.items()}

@@ -22,6 +22,11 @@ exact-slab listing (fogvol.cost.listings.compose(exact=True)) where one of its s
 takes the exact rule in the kernel (its slab longer than RADIAL_SPAN of its distance from the
 light: ps_2_0 has no branches, so the whole plane does), with the plain listing elsewhere.
 
+Shadow samples (``shadow_samples`` > 1) are costed branch-free: every shaded fragment of a
+light with a shadow map or blockers looks its unoccluded fraction up at the slab's ends and at
+the samples across it (compose(shadow_samples=N)), where the kernel does so only in the slabs
+where the ends differ.
+
 A frame with fog_scale below 1 or aa above 1 shades its planes at the fog's resolution (against
 that resolution's depth buffer) and adds the full-screen upsampling and resolve passes of
 fogvol.cost.passes, each fragment at the same max(ALU cycles, texture fetches, 1) clocks.
@@ -154,10 +159,12 @@ def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray) -> PlaneFill:
     return PlaneFill(PL.polygon_area(poly), int(cover.sum()), int(mask.sum()), edge, mask)
 
 
-def light_cost(light, precision: str, hg: bool, shadows: bool, model: str, exact: bool = False) -> LightCost:
+def light_cost(light, precision: str, hg: bool, shadows: bool, model: str, exact: bool = False,
+               shadow_samples: int = 1) -> LightCost:
     """The light's listing, its counts under the R3x0 ``model`` and, where it does not fit ps_2_0,
-    its multipass split; ``exact``: the exact-slab listing."""
-    lst = compose(features_of(light, precision, shadow=shadows), hg, exact=exact)
+    its multipass split; ``exact``: the exact-slab listing; ``shadow_samples``: the listing with
+    that many shadow samples (a light with a shadow map or blockers)."""
+    lst = compose(features_of(light, precision, shadow=shadows), hg, exact=exact, shadow_samples=shadow_samples)
     c = dict(count(lst.program, model), r3x0_model=model)
     return LightCost(listing=lst.name, counts=c, split=None if c["fits_ps20"] else split(lst.program, model))
 
@@ -205,10 +212,11 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
         if not light.volumetric:
             lights.append(LightCost(listing="(surfaces only: no planes)", counts={}))
             continue
-        lc = light_cost(light, precision, hg, shadows, model)
+        n = scene.render.shadow_samples
+        lc = light_cost(light, precision, hg, shadows, model, shadow_samples=n)
         radial = RadialRays.of(light, cam) if scene.render.exact_slabs and inverse_square(light) else None
         if radial is not None:
-            lc.exact = light_cost(light, precision, hg, shadows, model, exact=True)
+            lc.exact = light_cost(light, precision, hg, shadows, model, exact=True, shadow_samples=n)
         # the kernel's plane depths: fp32 slab bounds, sample halfway (see fogvol.render)
         b = ps.bounds.astype(np.float32)
         depths = b[:-1] + np.float32(0.5) * (b[1:] - b[:-1])

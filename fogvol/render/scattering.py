@@ -18,7 +18,8 @@ from ..constants import LIMITS
 from ..kcache import specialized
 from ..light import Uberlight
 from ..precision import shader_ops
-from ..uberlight import LightParams, features_of, light_constants, light_function, to_params
+from ..uberlight import LightParams, features_of, light_constants, to_params
+from ..uberlight.shader import light_parts
 from ..uberlight.features import Features
 from .device import LightFrame
 from .values import medium_constants, set_medium
@@ -56,39 +57,77 @@ def _build(F: Features, hg: bool) -> SimpleNamespace:
     return SimpleNamespace(distance_and_cos=distance_and_cos, in_scatter=in_scatter)
 
 
-def fragment_kernel(F: Features, hg: bool):
-    """The fog-plane shader alone, on given light-space points and view directions."""
+def fragment_kernel(F: Features, hg: bool, seen: bool = False):
+    """The fog-plane shader alone, on given light-space points and view directions; ``seen``:
+    with each fragment's unoccluded fraction given (light_seen) instead of looked up."""
     def build():
-        light = light_function(F)
+        parts = light_parts(F)
+        light, light_seen = parts.light, parts.light_seen
         in_scatter = scattering_functions(F, hg).in_scatter
         full = F.full
 
         @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
         def shade_fragments(fr: LightFrame, lp: LightParams, points: wp.array(dtype=wp.vec3),
-                            dirs: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+                            dirs: wp.array(dtype=wp.vec3), unocc: wp.array(dtype=float), out: wp.array(dtype=wp.vec3)):
             i = wp.tid()
             parallel = int(wp.static(1 if F.parallel else 0))
             if wp.static(full):
                 parallel = lp.parallel
             P = points[i]
-            out[i] = in_scatter(light(P, lp), P, dirs[i], fr, parallel)
+            E = wp.vec3(0.0)
+            if wp.static(seen):
+                E = light_seen(P, lp, unocc[i])
+            else:
+                E = light(P, lp)
+            out[i] = in_scatter(E, P, dirs[i], fr, parallel)
 
         return shade_fragments
 
-    return specialized("fragments", (F.key(), hg), build)
+    return specialized("fragments", (F.key(), hg, seen), build)
+
+
+def unoccluded_kernel(F: Features):
+    """The unoccluded fraction (shadow map and blockers) alone, at given light-space points."""
+    def build():
+        unoccluded_at = light_parts(F).unoccluded_at
+
+        @wp.kernel(enable_backward=False, module="unique", module_options={"fuse_fp": F.precision == "fp32"})
+        def unoccluded(lp: LightParams, points: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
+            i = wp.tid()
+            out[i] = unoccluded_at(points[i], lp)
+
+        return unoccluded
+
+    return specialized("unoccluded", F.key(), build)
+
+
+def _fragments(light: Uberlight, points, precision, rounding, shadow_map, device):
+    F = features_of(light, precision, rounding, shadow=shadow_map is not None, cpu=wp.get_device(device).is_cpu)
+    lp = to_params(light, light_constants(light, F, shadow_map), device)
+    pts = wp.array(np.asarray(points, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    return F, lp, pts
 
 
 def shade_fragments(light: Uberlight, medium, points, dirs, precision="fp32", rounding="nearest",
-                    shadow_map=None, device="cpu"):
+                    shadow_map=None, device="cpu", unoccluded=None):
     """The fog-plane shader's output (light x sigma_s x phase x light-to-sample transmittance) at
-    light-space points seen along light-space unit directions ``dirs`` (both (N, 3))."""
-    F = features_of(light, precision, rounding, shadow=shadow_map is not None, cpu=wp.get_device(device).is_cpu)
-    kernel = fragment_kernel(F, medium.g != 0.0)
-    lp = to_params(light, light_constants(light, F, shadow_map), device)
+    light-space points seen along light-space unit directions ``dirs`` (both (N, 3));
+    ``unoccluded`` (N,): each fragment's unoccluded fraction, given instead of looked up."""
+    F, lp, pts = _fragments(light, points, precision, rounding, shadow_map, device)
+    kernel = fragment_kernel(F, medium.g != 0.0, seen=unoccluded is not None)
     fr = LightFrame()
     set_medium(fr, medium_constants(medium, light, precision, rounding))
-    pts = wp.array(np.asarray(points, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
     drs = wp.array(np.asarray(dirs, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    unocc = wp.array(np.zeros(1) if unoccluded is None else np.asarray(unoccluded), dtype=float, device=device)
     out = wp.empty(len(pts), dtype=wp.vec3, device=device)
-    wp.launch(kernel, dim=len(pts), inputs=[fr, lp, pts, drs, out], device=device)
+    wp.launch(kernel, dim=len(pts), inputs=[fr, lp, pts, drs, unocc, out], device=device)
+    return out.numpy()
+
+
+def unoccluded_fragments(light: Uberlight, points, precision="fp32", rounding="nearest", shadow_map=None,
+                         device="cpu"):
+    """The unoccluded fraction at light-space points (N, 3), as the shader looks it up."""
+    F, lp, pts = _fragments(light, points, precision, rounding, shadow_map, device)
+    out = wp.empty(len(pts), dtype=float, device=device)
+    wp.launch(unoccluded_kernel(F), dim=len(pts), inputs=[lp, pts, out], device=device)
     return out.numpy()
