@@ -146,7 +146,7 @@ class Renderer:
         self._split: dict = {}  # the surfaces' and the fog's Renderers of a split frame
         # False: no composite where no chunked light needs one (its beauty layer is left
         # unwritten): a split frame's surfaces render, whose beauty combine makes
-        self.composites = True
+        self._composites = True
         self._build_meshes(scene)
 
     # -- scene ---------------------------------------------------------------------------------
@@ -421,7 +421,7 @@ class Renderer:
         # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
         # under the GIL) would otherwise be a good part of the work
         folded = setups[last] if last is not None else None
-        if self.composites or folded is not None:
+        if self._composites or folded is not None:
             self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
                               bands=self.threads)
         depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
@@ -476,7 +476,7 @@ class Renderer:
                                                self._sums_inputs(setup, b)))
             light_stats.append(self._light_stats(setup, fs))
         folded = setups[last] if last is not None else None
-        if self.composites or folded is not None:
+        if self._composites or folded is not None:
             name = ("composite", tuple(sc.render.background), float(sc.medium.sigma_t))
             ops.append(self._replay.record(name, (view, b, folded), composite, b.depth.shape,
                                            self._composite_inputs(view, b, folded)))
@@ -504,7 +504,7 @@ class Renderer:
             if r is None:
                 r = self._split[part] = Renderer(sc, device=self.device.alias, threads=self.threads,
                                                  reuse_shadow_maps=self.reuse_shadow_maps, options=self.options)
-                r.composites = part == "fog"  # the surfaces' beauty is composited by combine
+                r._composites = part == "fog"  # the surfaces' beauty is composited by combine
             else:
                 r.set_scene(sc)
             frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
