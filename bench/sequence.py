@@ -25,7 +25,7 @@ import statistics
 import tempfile
 import time
 
-from _common import ROOT, Table, scene_path
+from _common import Table, scene_path
 
 import fogvol as fv
 from fogvol import Renderer

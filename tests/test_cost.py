@@ -13,7 +13,8 @@ from fogvol.cost.counts import count, count_ps20
 from fogvol.cost.r3x0 import schedule
 from fogvol.cost.split import live_temporaries, split
 from fogvol.cost.interp import Interpreter, Texture
-from fogvol.cost.listings import NAMED, ExactSlab, SlabSamples, bind, compose, named, named_constants
+from fogvol.cost.bindings import ExactSlab, SlabSamples, bind
+from fogvol.cost.listings import NAMED, compose, named, named_constants
 from fogvol.precision import round_fp24
 from fogvol.render import medium_constants, shade_fragments
 from fogvol.render.device import radial_slab
