@@ -136,3 +136,19 @@ def test_bad_modes_name_the_field():
     wide = sc.replace(camera=sc.camera.replace(resolution=(5000, 60)))  # 20000 samples across: past 16384
     with pytest.raises(fv.FogvolError, match=r"aa = 4: 5000x60 pixels x 4x4 samples"):
         Renderer(wide).render(aa=4, planes=1)
+
+
+def test_a_moving_light_renders_one_shadow_map_for_both_renders():
+    # the split frame's two renders share the meshes' shadow maps: a moved light's map is
+    # rendered once a frame, and the frame is the one a fresh Renderer makes
+    sc = fv.load_scene(scene_path("sun_sweep"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(64, 36)))
+    R = Renderer(sc)
+    for f in (0, 40, 80):
+        R.set_scene(sc.frame(f))
+        got = R.render(planes=16, aa=2)
+        want = Renderer(sc.frame(f)).render(planes=16, aa=2)
+        for layer in ("beauty", "fog", "surface", "depth"):
+            assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
+    maps = {part: r.counters.shadow_maps for part, r in R._split.items()}
+    assert maps == {"surface": 3, "fog": 0}

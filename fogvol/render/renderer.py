@@ -76,6 +76,7 @@ class RendererCounters:
     lights_set_up: int = 0  # LightSetups made (a moved or changed light, or new settings)
     primary_rays: int = 0  # g-buffers traced (a moved camera or changed meshes)
     graphs_captured: int = 0  # repeated frames captured as one graph (GPU path)
+    shadow_maps: int = 0  # shadow maps rendered (a moved or changed light; meshes changed)
 
 
 @dataclass(frozen=True)
@@ -212,6 +213,7 @@ class Renderer:
             if hit is not None:
                 return hit
         sm = build_shadow_map(light, self.mesh, self.device, bands=self.bands)
+        self.counters.shadow_maps += 1
         if self.reuse_shadow_maps:
             if len(self._maps) > 64:
                 self._maps.clear()
@@ -507,6 +509,10 @@ class Renderer:
                 r._composites = part == "fog"  # the surfaces' beauty is composited by combine
             else:
                 r.set_scene(sc)
+            if part == "fog":
+                # the same meshes' shadow maps (the fog's are black, which no map sees): the
+                # surfaces render's, made this frame for a moved light, serve the fog's too
+                r._maps = self._split["surface"]._maps
             frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
                                     placement=fs.placement, exact_slabs=fs.exact_slabs,
                                     shadow_samples=fs.shadow_samples, stats=fs.stats and part == "fog", full=fs.full,
