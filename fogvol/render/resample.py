@@ -17,7 +17,8 @@ and the whole resolved to the output pixels:
 * cost (fill and shaded): the fragments the fog's planes rasterized and shaded, spread evenly
   over the output pixels each fog pixel covers, so that their sums are the frame's fragments.
 
-The two Renderers keep their own shadow maps (each renders a map for a light with one).
+The two Renderers share the shadow maps: the fog's reads the maps the surfaces' render made
+(the same meshes; the fog's are black, which no map sees).
 """
 
 from __future__ import annotations
