@@ -48,9 +48,11 @@ def resolve_samples(n, fog_hi, surf_hi, depth_hi):
 
     H, W = depth_hi.shape[0] // n, depth_hi.shape[1] // n
     out = [wp.empty((H, W), dtype=t, device="cpu") for t in (wp.vec3, wp.vec3, wp.vec3, float)]
+    counts = wp.zeros((1, 1), dtype=float, device="cpu")
     fog = wp.array(fog_hi, dtype=wp.vec3, device="cpu")
     depth = wp.array(depth_hi, dtype=float, device="cpu")
+    no_counts = [wp.zeros((H, W), dtype=float, device="cpu") for _ in range(2)]
     wp.launch(upsample_resolve, dim=(H, W), inputs=[0, n, fog, depth, DEPTH_SIGMA, 1, View(), wp.vec3(0.0), 0.0,
-                                                    wp.array(surf_hi, dtype=wp.vec3, device="cpu"), depth] + out,
-              device="cpu")
+                                                    wp.array(surf_hi, dtype=wp.vec3, device="cpu"), depth, counts,
+                                                    counts] + out + no_counts, device="cpu")
     return [o.numpy() for o in out]

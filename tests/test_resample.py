@@ -10,7 +10,7 @@ import fogvol as fv
 from fogvol.launch import Bands
 from fogvol.reference import airlight_image, away_from_light, beside_the_rays, relative_rmse
 from fogvol.render import Renderer
-from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, spread_counts
+from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, split_scenes
 from conftest import resolve_samples, scene_path
 
 
@@ -65,12 +65,16 @@ def test_resolve_is_the_box_mean_and_the_nearest_depth():
 
 
 def test_cost_layers_keep_the_frames_fragments():
-    fill_lo = np.arange(12, dtype=np.float32).reshape(3, 4)
-    out = [wp.empty((6, 8), dtype=float, device="cpu") for _ in range(2)]
-    lo = wp.array(fill_lo, dtype=float, device="cpu")
-    wp.launch(spread_counts, dim=(6, 8), inputs=[0, lo, lo] + out, device="cpu")
-    assert out[0].numpy().sum() == pytest.approx(fill_lo.sum())
-    assert np.allclose(out[0].numpy(), np.kron(fill_lo, np.ones((2, 2))) / 4)
+    # fog at half the resolution: each output pixel has a quarter of its fog pixel's fragments
+    sc = fv.load_scene(scene_path("stage_spot"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(64, 36)))
+    got = Renderer(sc).render(planes=24, fog_scale=0.5)
+    lo = Renderer(split_scenes(sc, 0.5, 1)[1]).render(planes=24)
+    assert lo.fill.shape == (18, 32) and lo.fill.sum() > 0
+    for layer in ("fill", "shaded"):
+        want = np.kron(getattr(lo, layer), np.ones((2, 2))) / 4
+        assert np.allclose(getattr(got, layer), want, rtol=1e-6, atol=0), layer
+    assert got.fragments_shaded == lo.fragments_shaded
 
 
 @pytest.mark.parametrize("background", [(0.0, 0.0, 0.0), (0.2, 0.5, 1.25)], ids=["black", "lit background"])

@@ -57,35 +57,41 @@ def upsampled(fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
     gy = int(wp.floor(v))
     fx = u - float(gx)
     fy = v - float(gy)
+    if nearest != 0:
+        near = wp.vec3(0.0)
+        near_w = float(-1.0)
+        for k in range(4):
+            xi = wp.clamp(gx + k % 2, 0, wl - 1)
+            yi = wp.clamp(gy + k / 2, 0, hl - 1)
+            wxy = wp.where(k % 2 == 0, 1.0 - fx, fx) * wp.where(k / 2 == 0, 1.0 - fy, fy)
+            if wp.abs(depth_lo[yi, xi] - d) * inv_gap < 1.0 and wxy > near_w:
+                near_w = wxy
+                near = fog[yi, xi]
+        if near_w >= 0.0:
+            return near
     acc = wp.vec3(0.0)
     wsum = float(0.0)
-    best = wp.vec3(0.0)
-    best_gap = float(1.0e30)
-    near = wp.vec3(0.0)
-    near_w = float(-1.0)
     for k in range(4):
-        dx = k % 2
-        dy = k / 2
-        xi = wp.clamp(gx + dx, 0, wl - 1)
-        yi = wp.clamp(gy + dy, 0, hl - 1)
-        wx = wp.where(dx == 0, 1.0 - fx, fx)
-        wy = wp.where(dy == 0, 1.0 - fy, fy)
-        dl = depth_lo[yi, xi]
-        gap = wp.abs(dl - d) * inv_gap
+        xi = wp.clamp(gx + k % 2, 0, wl - 1)
+        yi = wp.clamp(gy + k / 2, 0, hl - 1)
+        wxy = wp.where(k % 2 == 0, 1.0 - fx, fx) * wp.where(k / 2 == 0, 1.0 - fy, fy)
+        gap = wp.abs(depth_lo[yi, xi] - d) * inv_gap
         g2 = gap * gap
-        w = wx * wy / (1.0 + g2 * g2)
+        w = wxy / (1.0 + g2 * g2)
         acc = acc + w * fog[yi, xi]
         wsum = wsum + w
+    if wsum > 1.0e-4:
+        return acc / wsum
+    # every neighbour across a depth edge: the one nearest in depth (the first of equal gaps)
+    best = wp.vec3(0.0)
+    best_gap = float(1.0e30)
+    for k in range(4):
+        xi = wp.clamp(gx + k % 2, 0, wl - 1)
+        yi = wp.clamp(gy + k / 2, 0, hl - 1)
+        gap = wp.abs(depth_lo[yi, xi] - d) * inv_gap
         if gap < best_gap:
             best_gap = gap
             best = fog[yi, xi]
-        if gap < 1.0 and wx * wy > near_w:
-            near_w = wx * wy
-            near = fog[yi, xi]
-    if nearest != 0 and near_w >= 0.0:
-        return near
-    if wsum > 1.0e-4:
-        return acc / wsum
     return best
 
 
@@ -102,12 +108,14 @@ def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d
 def upsample_resolve(y0: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
                      sigma: float, nearest: int, view_hi: View, background: wp.vec3, sigma_t: float,
                      surf_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float),
+                     fill_lo: wp.array2d(dtype=float), shaded_lo: wp.array2d(dtype=float),
                      fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3), beauty: wp.array2d(dtype=wp.vec3),
-                     depth: wp.array2d(dtype=float)):
+                     depth: wp.array2d(dtype=float), fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float)):
     # an output pixel from its n x n samples, each sample's fog upsampled where it is needed and
     # its beauty composited here (the surfaces' render makes none): colours by their mean, depth
-    # by the nearest. Fog given at the samples' resolution (nearest = 1, its own depths) is
-    # taken as it is: this is then the resolve alone
+    # by the nearest; and its share of the fragments of the fog pixel it lies in. Fog given at
+    # the samples' resolution (nearest = 1, its own depths) is taken as it is: this is then the
+    # resolve alone
     ty, x = wp.tid()
     y = ty + y0
     H = depth_hi.shape[0]
@@ -131,21 +139,13 @@ def upsample_resolve(y0: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_l
     surf[y, x] = s * inv
     beauty[y, x] = b * inv
     depth[y, x] = d
-
-
-@wp.kernel(enable_backward=False, module="unique")
-def spread_counts(y0: int, fill_lo: wp.array2d(dtype=float), shaded_lo: wp.array2d(dtype=float),
-                  fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float)):
-    # each output pixel's share of the fragments of the fog pixel it lies in
-    ty, x = wp.tid()
-    y = ty + y0
     hl = fill_lo.shape[0]
     wl = fill_lo.shape[1]
-    yi = wp.min(y * hl / fill.shape[0], hl - 1)
-    xi = wp.min(x * wl / fill.shape[1], wl - 1)
+    ly = wp.min(y * hl / fill.shape[0], hl - 1)
+    lx = wp.min(x * wl / fill.shape[1], wl - 1)
     share = float(hl * wl) / float(fill.shape[0] * fill.shape[1])
-    fill[y, x] = fill_lo[yi, xi] * share
-    shaded[y, x] = shaded_lo[yi, xi] * share
+    fill[y, x] = fill_lo[ly, lx] * share
+    shaded[y, x] = shaded_lo[ly, lx] * share
 
 
 def fog_resolution(resolution: tuple, fog_scale: float) -> tuple:
@@ -183,9 +183,9 @@ def combine(fog_frame, surf_frame, surf_view, resolution: tuple, aa: int, backgr
     out = SplitLayers(*(wp.empty((H, W), dtype=t, device=device) for t in (wp.vec3, wp.vec3, wp.vec3, float, float,
                                                                               float)))
     run(upsample_resolve, (H, W), [aa, fog_frame.fog, fog_frame.depth, DEPTH_SIGMA, nearest, surf_view,
-                                   wp.vec3(*background), float(sigma_t), surf_frame.surface, surf_frame.depth, out.fog,
-                                   out.surface, out.beauty, out.depth])
-    run(spread_counts, (H, W), [fog_frame.fill, fog_frame.shaded, out.fill, out.shaded])
+                                   wp.vec3(*background), float(sigma_t), surf_frame.surface, surf_frame.depth,
+                                   fog_frame.fill, fog_frame.shaded, out.fog, out.surface, out.beauty, out.depth,
+                                   out.fill, out.shaded])
     return out
 
 
