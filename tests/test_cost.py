@@ -463,3 +463,13 @@ def test_the_shadow_samples_listing_takes_the_kernels_fraction(kw):
                                unoccluded=np.where(edge, np.mean(u[3:], axis=0), u[0]))
         rel = np.abs(out - want).max(axis=1) / np.abs(want).max()
         assert np.all(np.isfinite(out)) and np.quantile(rel, 0.995) < most and rel.max() < tol
+
+
+def test_a_fetch_in_other_lanes_is_no_dependency():
+    # r0 is a dependent fetch (its coordinate computed: level 1) and sits in r1.zw; the second
+    # fetch reads only r1.xy, computed from an interpolator: level 1 too, not 2
+    head = "ps_2_0\ndcl t0\ndcl_2d s0\nadd r3, t0, t0\ntexld r0, r3, s0\n"
+    prog = parse(head + "mov r1.zw, r0\nmov r1.xy, t0\ntexld r2, r1, s0\nmov oC0, r2\n", "lanes")
+    assert count_ps20(prog)["dependent_read_levels"] == 1
+    chained = parse(head + "mov r1.xy, r0\ntexld r2, r1, s0\nmov oC0, r2\n", "chained")
+    assert count_ps20(chained)["dependent_read_levels"] == 2

@@ -11,6 +11,7 @@ R3x0 cycles come from fogvol.cost.r3x0, under one of its models.
 from __future__ import annotations
 
 from .asm import ALU_SLOTS, LEGAL_SWIZZLES, TEX_OPS, Program
+from .native import LANES, read_lanes
 from .r3x0 import schedule
 
 LIMITS = dict(alu=64, tex=32, temps=12, constants=32, texcoords=8, samplers=16, dependency=4)
@@ -25,8 +26,10 @@ def _dependent_levels(prog: Program) -> dict:
     fed: dict = {}  # (register, lane) -> deepest fetch level feeding it (-1: none)
     levels = {}
     for i, ins in enumerate(prog.instructions):
-        feed = max((fed.get((s.name, c), -1) for s in ins.srcs if s.file == "r" for c in set(s.swizzle)),
-                   default=-1)
+        # only the lanes the instruction reads (by its op and write mask): a register whose other
+        # lanes hold an earlier fetch's result does not make this one depend on it
+        feed = max((fed.get((s.name, s.swizzle[LANES.index(c)]), -1) for k, s in enumerate(ins.srcs)
+                    if s.file == "r" for c in read_lanes(ins, k)), default=-1)
         if ins.op in ("texld", "texldp", "texldb"):
             lvl = 0 if ins.srcs[0].file in ("t", "v") else 1 + max(feed, 0)
             levels[i] = lvl
