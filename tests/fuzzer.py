@@ -132,6 +132,8 @@ def _base_docs() -> dict:
             doc = tomllib.load(fh)
         for light in doc.get("light", []):  # small maps: a case renders in tens of milliseconds
             light.setdefault("shadow", {})["resolution"] = 64
+        # the render modes, spelled out so that mutations reach them
+        doc.setdefault("render", {}).update(aa=1, fog_scale=1.0, shadow_samples=1, exact_slabs=True)
         docs[name] = doc
     return docs
 
@@ -269,7 +271,10 @@ OPTIONS = [["--precision", "fp24"], ["--precision", "fp16"], ["--rounding", "tru
            ["--planes", "0"], ["--planes", "-3"], ["--planes", "1"], ["--planes", "70000"], ["--planes", "2.5"],
            ["--exposure", "nan"], ["--exposure", "-1"], ["--exposure", "1e300"], ["--frames", "0-50000000"],
            ["--frames", "3-1"], ["--frames", "x"], ["--device", "cuda:7"], ["--preview", "out.exr"],
-           ["--preview", "p.png"], ["--full-kernel"], ["--bogus"], ["--frames", "0-1"]]
+           ["--preview", "p.png"], ["--full-kernel"], ["--bogus"], ["--frames", "0-1"],
+           ["--aa", "2"], ["--aa", "4"], ["--aa", "0"], ["--aa", "5"], ["--aa", "2.5"], ["--fog-scale", "0.5"],
+           ["--fog-scale", "0.25"], ["--fog-scale", "0.3"], ["--fog-scale", "nan"], ["--shadow-samples", "4"],
+           ["--shadow-samples", "0"], ["--shadow-samples", "100000"], ["--no-exact-slabs"]]
 
 
 def make_case(seed: int) -> Case:
