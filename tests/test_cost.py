@@ -317,31 +317,47 @@ def test_live_temporaries_by_hand():
     assert live_temporaries(p) == [[], ["r0"], ["r0", "r1"], ["r0"], ["r0", "r1"], ["r2"], []]
 
 
-def test_a_split_shader_fits_in_every_pass_and_computes_the_same_light():
+def _run_passes(lst, sp, inputs, consts, samplers, n):
+    """The split's passes in the interpreter, each reading the previous one's targets at the
+    fragment's own pixel: the last pass's registers."""
+    screen = np.stack([(np.arange(n) + 0.5) / n, np.full(n, 0.5), np.zeros(n), np.ones(n)], 1)
+    targets, out = [], {}
+    # the screen coordinate and the targets' samplers come after the listing's own
+    t_screen = max((int(k[1:]) for k in lst.program.decls if k.startswith("t")), default=-1) + 1
+    s_first = max((int(k[1:]) for k in lst.program.decls if k.startswith("s")), default=-1) + 1
+    for p in sp.passes:
+        tex = {s_first + j: Texture(t[None], "point", "clamp") for j, t in enumerate(targets)}
+        out = Interpreter(p.program).run({**inputs, f"t{t_screen}": screen}, consts, {**samplers, **tex})
+        targets = [out[f"oC{j}"] for j in range(p.targets)]
+    return out
+
+
+@pytest.mark.parametrize("exact", [False, True], ids=["whole temporaries", "packed lanes"])
+def test_a_split_shader_fits_in_every_pass_and_computes_the_same_light(exact):
+    # the exact-slab listing has more than four temporaries live at every cut: its passes carry
+    # their lanes packed four to a target
     rng = np.random.default_rng(12)
     light = fv.Uberlight(width=0.6, height=0.5, cuton=0.5, nearedge=0.3, cutoff=9, faredge=2, roundness=0.7,
-                         shearx=0.1, falloff=2.0, beamdistribution=1.5)
+                         shearx=0.1, falloff=2.0, beamdistribution=1.5, falloffdist=0.05)
     med = fv.Medium(sigma_s=0.1, sigma_a=0.02, g=0.4)
     sm = synthetic_shadow(light)
     F = features_of(light, "fp24", shadow=True)
-    lst = compose(F, hg=True)
+    lst = compose(F, hg=True, exact=exact)
     assert not count(lst.program)["fits_ps20"]
     sp = split(lst.program)
     assert len(sp.passes) >= 2
     assert all(count_ps20(p.program)["fits_ps20"] for p in sp.passes)
+    packed = any(len(p.writes_out) > 4 for p in sp.passes)
+    assert packed == exact and all(p.targets <= 4 for p in sp.passes)
     P, V = fragments(light, 2000, rng)
+    fwd = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    P, V = P[V @ fwd > 0.3], V[V @ fwd > 0.3]
     mc = medium_constants(med, light, "fp24", "nearest")
-    inputs, consts, samplers = bind(lst, light_constants(light, F, sm), mc, P, V, -(V @ np.asarray(mc["par_dir"])))
+    ex = ExactSlab(tuple(fwd), (-0.2, 0.25), light.falloffdist) if exact else None
+    inputs, consts, samplers = bind(lst, light_constants(light, F, sm), mc, P, V, -(V @ np.asarray(mc["par_dir"])),
+                                    exact=ex)
     want = Interpreter(lst.program).run(inputs, consts, samplers)["oC0"]
-    n = len(P)
-    screen = np.stack([(np.arange(n) + 0.5) / n, np.full(n, 0.5), np.zeros(n), np.ones(n)], 1)
-    targets = []
-    for p in sp.passes:  # each pass reads the previous one's targets at the fragment's own pixel
-        t_screen = max(int(k[1:]) for k in p.program.decls if k.startswith("t"))
-        s_first = max((int(k[1:]) for k in lst.program.decls if k.startswith("s")), default=-1) + 1
-        tex = {s_first + j: Texture(t[None], "point", "clamp") for j, t in enumerate(targets)}
-        out = Interpreter(p.program).run({**inputs, f"t{t_screen}": screen}, consts, {**samplers, **tex})
-        targets = [out[f"oC{j}"] for j in range(len(p.writes_out))]
+    out = _run_passes(lst, sp, inputs, consts, samplers, len(P))
     assert np.array_equal(out["oC0"], want)
 
 

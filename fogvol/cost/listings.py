@@ -168,7 +168,7 @@ def _shadow_samples(body: list, F: Features, n: int) -> list:
     """The unoccluded fraction at the slab's start and end and at its n sub-slab middles (each
     point at VS<j> view depth from the fragment's plane, along the ray; the interpolators moved
     with it, D<X>), then the kernel's choice (march): the fragment's own where both ends agree
-    with it, else the n points' mean (SSN.x = 1 / n). Inserted where the fraction is used."""
+    with it, else the n points' mean (SSN.x = 1 / n), where the fragment's fraction is used."""
     unocc = _unoccluded_lines(F)
     used = []
     for ln in unocc:
@@ -182,14 +182,25 @@ def _shadow_samples(body: list, F: Features, n: int) -> list:
             out += [f"dp3 {{sr{j}}}.x, {{sp{j}}}, {{sp{j}}}", f"max {{sr{j}}}.x, {{sr{j}}}.x, {{K0}}.x",
                     f"rsq {{sd{j}}}.x, {{sr{j}}}.x", f"mul {{sd{j}}}.x, {{sr{j}}}.x, {{sd{j}}}.x"]
         out += [f"mad {{s{j}_{x.lower()}}}, {{D{x}}}, {{vd}}.x, {{{x}}}" for x in used]
-        moved = {"P": f"sp{j}", "d": f"sd{j}", "un": f"su{j}", **{x: f"s{j}_{x.lower()}" for x in used}}
+        # each point's temporaries its own (short live ranges, so the allocator reuses registers
+        # from one point to the next, as a compiler would)
+        temps = {t: f"{t}_{j}" for ln in unocc for t in re.findall(r"\{(\w+)\}", ln) if not t.isupper()}
+        moved = {**temps, "P": f"sp{j}", "d": f"sd{j}", "un": f"su{j}", **{x: f"s{j}_{x.lower()}" for x in used}}
         out += [re.sub(r"\{(\w+)\}", lambda m: "{" + moved.get(m.group(1), m.group(1)) + "}", ln) for ln in unocc]
-    out += ["add {st}.x, {su0}.x, -{un}.x", "abs {st}.x, {st}.x", "add {st}.y, {su1}.x, -{un}.x",
-            "abs {st}.y, {st}.y", "add {st}.x, {st}.x, {st}.y", "add {sm}.x, {su2}.x, {su3}.x"]
-    out += [f"add {{sm}}.x, {{sm}}.x, {{su{j}}}.x" for j in range(4, n + 2)]
-    out += ["mul {sm}.x, {sm}.x, {SSN}.x", "cmp {un}.x, -{st}.x, {un}.x, {sm}.x"]
+        # the sub-slab points' sum taken in as it comes (sm.x), so that no point's fraction
+        # outlives it
+        if j == 3:
+            out += ["add {sm}.x, {su2}.x, {su3}.x"]
+        elif j > 3:
+            out += [f"add {{sm}}.x, {{sm}}.x, {{su{j}}}.x"]
+    # where the fragment's own fraction is known: st.x = |u_a - u| + |u_b - u|, then the choice
+    choice = ["add {st}.x, {su0}.x, -{un}.x", "abs {st}.x, {st}.x", "add {st}.y, {su1}.x, -{un}.x",
+              "abs {st}.y, {st}.y", "add {st}.x, {st}.x, {st}.y", "mul {sm}.x, {sm}.x, {SSN}.x",
+              "cmp {un}.x, -{st}.x, {un}.x, {sm}.x"]
     at = next(i for i, ln in enumerate(body) if ln.startswith("lrp {lcol}.xyz, {un}.x"))
-    return body[:at] + out + body[at:]
+    # the points first, from the interpolators alone, while little else is live (a multipass
+    # split can then cut between them)
+    return out + body[:at] + choice + body[at:]
 
 
 def _exact_slab(body: list) -> list:

@@ -27,7 +27,7 @@ def shader_lines(lc: LightCost) -> list:
     elif sp is not None:
         alu = " + ".join(str(p.counts["ps20_alu_slots"]) for p in sp.passes)
         cyc = " + ".join(str(p.cycles_per_fragment) for p in sp.passes)
-        carried = max(len(p.writes_out) for p in sp.passes)
+        carried = max(p.targets for p in sp.passes)
         lines.append(f"  costed as {len(sp.passes)} passes, as an R3x0 application would run it: {alu} "
                      f"arithmetic slots, {cyc} = {sp.cycles_per_fragment} cycles per fragment, "
                      f"up to {carried} render targets between passes")

@@ -4,7 +4,9 @@ The listing is cut, in program order, into passes that each fit ps_2_0. A pass e
 the temporaries the rest of the listing still reads to render targets (``mov oC#``, at most
 four: the R3x0's multiple render targets, fp32 so fp24 values survive exactly) and the next pass
 begins by reading them back (``texld`` at the fragment's own pixel, through one more texture
-coordinate and one sampler per target). Every pass rasterizes the plane again; only the last
+coordinate and one sampler per target). Where more than four temporaries are live, their live
+lanes are packed four to a target: the pass assembles each target in a spare temporary with one
+``mov`` a lane, and the next unpacks it the same way. Every pass rasterizes the plane again; only the last
 blends. Each cut is placed as late as the limits allow (greedy), which minimises the number of
 passes for a listing in program order.
 
@@ -31,6 +33,7 @@ class Pass:
     counts: dict
     reads_back: list  # temporaries restored from the previous pass's render targets
     writes_out: list  # temporaries written to render targets for the next pass
+    targets: int = 0  # render targets written for the next pass
 
     @property
     def cycles_per_fragment(self) -> int:
@@ -57,6 +60,11 @@ class Split:
 def live_temporaries(prog: Program) -> list:
     """For each boundary b (before instruction b; b = len is the end): the temporaries with a lane
     written before b that an instruction at or after b reads before writing it again."""
+    return [sorted({reg for reg, _ in lanes}, key=lambda r: int(r[1:])) for lanes in live_lanes(prog)]
+
+
+def live_lanes(prog: Program) -> list:
+    """live_temporaries' lanes: for each boundary, the (temporary, lane) pairs live across it."""
     live: set = set()
     after = [set()]
     for ins in reversed(prog.instructions):
@@ -70,11 +78,22 @@ def live_temporaries(prog: Program) -> list:
     written: set = set()
     out = []
     for b, lanes in enumerate(after):
-        out.append(sorted({reg for reg, lane in lanes & written}, key=lambda r: int(r[1:])))
+        out.append(sorted(lanes & written, key=lambda rl: (int(rl[0][1:]), LANES.index(rl[1]))))
         if b < len(prog.instructions) and prog.instructions[b].dst is not None:
             ins = prog.instructions[b]
             written |= {(ins.dst.name, c) for c in ins.dst.swizzle}
     return out
+
+
+def carried(lanes: list) -> list | None:
+    """The render targets that carry the live ``lanes`` across a cut: each a whole temporary
+    (a name) where at most four are live, else lists of four (temporary, lane) pairs; None
+    where even packed they need more than four targets."""
+    regs = sorted({reg for reg, _ in lanes}, key=lambda r: int(r[1:]))
+    if len(regs) <= MAX_TARGETS:
+        return regs
+    packed = [lanes[i:i + 4] for i in range(0, len(lanes), 4)]
+    return packed if len(packed) <= MAX_TARGETS else None
 
 
 def _pass_program(prog: Program, lo: int, hi: int, back: list, out: list) -> Program:
@@ -82,9 +101,25 @@ def _pass_program(prog: Program, lo: int, hi: int, back: list, out: list) -> Pro
     used_s = [int(k[1:]) for k in prog.decls if k.startswith("s")]
     screen = Operand("t", max(used_t, default=-1) + 1)
     first_s = max(used_s, default=-1) + 1
-    head = [Instruction("texld", Operand("r", int(r[1:])), [screen, Operand("s", first_s + j)])
-            for j, r in enumerate(back)]
-    tail = [Instruction("mov", Operand("oC", j), [Operand("r", int(r[1:]))]) for j, r in enumerate(out)]
+    # a spare temporary to assemble and take apart packed targets: the lowest this pass's own
+    # instructions and the temporaries it carries leave free
+    used = {o.index for ins in prog.instructions[lo:hi] for o in ([ins.dst] if ins.dst is not None else []) + list(ins.srcs)
+            if o.file == "r"}
+    used |= {int((t if isinstance(t, str) else rl[0])[1:]) for t in back + out for rl in (t if not isinstance(t, str) else [t])}
+    spare = Operand("r", min(set(range(len(used) + 1)) - used))
+    head, tail = [], []
+    for j, t in enumerate(back):
+        if isinstance(t, str):
+            head.append(Instruction("texld", Operand("r", int(t[1:])), [screen, Operand("s", first_s + j)]))
+            continue
+        head.append(Instruction("texld", spare, [screen, Operand("s", first_s + j)]))
+        head += [Instruction("mov", Operand("r", int(reg[1:]), lane), [Operand("r", spare.index, LANES[k] * 4)])
+                 for k, (reg, lane) in enumerate(t)]
+    for j, t in enumerate(out):
+        if not isinstance(t, str):
+            tail += [Instruction("mov", Operand("r", spare.index, LANES[k]), [Operand("r", int(reg[1:]), lane * 4)])
+                     for k, (reg, lane) in enumerate(t)]
+        tail.append(Instruction("mov", Operand("oC", j), [Operand("r", int(t[1:])) if isinstance(t, str) else spare]))
     decls = dict(prog.decls)
     if back:
         decls[screen.name] = "xyzw"
@@ -94,16 +129,28 @@ def _pass_program(prog: Program, lo: int, hi: int, back: list, out: list) -> Pro
 
 
 def split(prog: Program, model: str = "2003") -> Split | None:
-    """The passes, or None where no cut fits (one instruction's worth already does not)."""
+    """The passes, or None where no cut fits (one instruction's worth already does not). Each
+    pass ends as late as the limits allow, carrying whole temporaries; only where that finds no
+    split are cuts with more than four temporaries live allowed, their lanes packed."""
+    for packing in (False, True):
+        passes = _greedy(prog, model, packing)
+        if passes is not None:
+            return Split(prog.name, passes)
+    return None
+
+
+def _greedy(prog: Program, model: str, packing: bool) -> list | None:
     n = len(prog.instructions)
-    live = live_temporaries(prog)
+    live, lanes = live_temporaries(prog), live_lanes(prog)
+    plans = [(carried(lanes[b]) if packing else (live[b] if len(live[b]) <= MAX_TARGETS else None)) if b < n else []
+             for b in range(n + 1)]
     passes, lo = [], 0
     while lo < n:
         best = None
         for hi in range(lo + 1, n + 1):
-            if hi < n and len(live[hi]) > MAX_TARGETS:
+            if plans[hi] is None:
                 continue
-            p = _pass_program(prog, lo, hi, live[lo], live[hi] if hi < n else [])
+            p = _pass_program(prog, lo, hi, plans[lo], plans[hi])
             if count_ps20(p)["fits_ps20"]:
                 best = (hi, p)
             elif hi - lo > 64:  # more instructions than ps_2_0 has slots: no later cut fits
@@ -111,6 +158,6 @@ def split(prog: Program, model: str = "2003") -> Split | None:
         if best is None:
             return None
         hi, p = best
-        passes.append(Pass(p, count(p, model), live[lo], live[hi] if hi < n else []))
+        passes.append(Pass(p, count(p, model), live[lo], live[hi] if hi < n else [], len(plans[hi])))
         lo = hi
-    return Split(prog.name, passes)
+    return passes
