@@ -96,6 +96,11 @@ def carried(lanes: list) -> list | None:
     return packed if len(packed) <= MAX_TARGETS else None
 
 
+def _registers(targets: list) -> set:
+    """The temporaries (indices) a list of carried targets holds."""
+    return {int(reg[1:]) for t in targets for reg in ([t] if isinstance(t, str) else [r for r, _ in t])}
+
+
 def _pass_program(prog: Program, lo: int, hi: int, back: list, out: list) -> Program:
     used_t = [int(k[1:]) for k in prog.decls if k.startswith("t")]
     used_s = [int(k[1:]) for k in prog.decls if k.startswith("s")]
@@ -104,8 +109,7 @@ def _pass_program(prog: Program, lo: int, hi: int, back: list, out: list) -> Pro
     # a spare temporary to assemble and take apart packed targets: the lowest this pass's own
     # instructions and the temporaries it carries leave free
     used = {o.index for ins in prog.instructions[lo:hi] for o in ([ins.dst] if ins.dst is not None else []) + list(ins.srcs)
-            if o.file == "r"}
-    used |= {int((t if isinstance(t, str) else rl[0])[1:]) for t in back + out for rl in (t if not isinstance(t, str) else [t])}
+            if o.file == "r"} | _registers(back) | _registers(out)
     spare = Operand("r", min(set(range(len(used) + 1)) - used))
     head, tail = [], []
     for j, t in enumerate(back):
