@@ -170,14 +170,11 @@ def _shadow_samples(body: list, F: Features, n: int) -> list:
     with it, D<X>), then the kernel's choice (march): the fragment's own where both ends agree
     with it, else the n points' mean (SSN.x = 1 / n), where the fragment's fraction is used."""
     unocc = _unoccluded_lines(F)
-    used = []
-    for ln in unocc:
-        for sym in re.findall(r"\{(\w+)\}", ln):
-            if _is_input(sym) and sym not in ("P", "VIEW") and sym not in used:
-                used.append(sym)
+    used = _moved_inputs(unocc)
     out = ["dp3 {vl}.x, {VIEW}, {FWD}", "rcp {vl}.x, {vl}.x"]
     for j in range(n + 2):
-        out += [f"mul {{vd}}.x, {{VS{j // 4}}}.{'xyzw'[j % 4]}, {{vl}}.x", f"mad {{sp{j}}}.xyz, {{VIEW}}, {{vd}}.x, {{P}}"]
+        out += [f"mul {{vd}}.x, {{VS{j // 4}}}.{'xyzw'[j % 4]}, {{vl}}.x",
+                f"mad {{sp{j}}}.xyz, {{VIEW}}, {{vd}}.x, {{P}}"]
         if F.omni:  # the point's distance from the light, for the shadow's depth compare
             out += [f"dp3 {{sr{j}}}.x, {{sp{j}}}, {{sp{j}}}", f"max {{sr{j}}}.x, {{sr{j}}}.x, {{K0}}.x",
                     f"rsq {{sd{j}}}.x, {{sr{j}}}.x", f"mul {{sd{j}}}.x, {{sr{j}}}.x, {{sd{j}}}.x"]
@@ -186,7 +183,7 @@ def _shadow_samples(body: list, F: Features, n: int) -> list:
         # from one point to the next, as a compiler would)
         temps = {t: f"{t}_{j}" for ln in unocc for t in re.findall(r"\{(\w+)\}", ln) if not t.isupper()}
         moved = {**temps, "P": f"sp{j}", "d": f"sd{j}", "un": f"su{j}", **{x: f"s{j}_{x.lower()}" for x in used}}
-        out += [re.sub(r"\{(\w+)\}", lambda m: "{" + moved.get(m.group(1), m.group(1)) + "}", ln) for ln in unocc]
+        out += _renamed(unocc, moved)
         # the sub-slab points' sum taken in as it comes (sm.x), so that no point's fraction
         # outlives it
         if j == 3:
@@ -207,21 +204,33 @@ def _exact_slab(body: list) -> list:
     """The exact-slab form of a composed body: radial_slab first, the interpolators moved with the
     fragment (X + dum D<X>), the weight applied before the output."""
     B = blocks()
-    used = []
-    for ln in body:
-        for s in re.findall(r"\{(\w+)\}", ln):
-            if _is_input(s) and s not in ("P", "VIEW") and s not in used:
-                used.append(s)
-    moved = {"P": "pm", **{s: "m_" + s.lower() for s in used}}
-    head = list(B["radial_slab"]) + [f"mad {{m_{s.lower()}}}, {{D{s}}}, {{dum}}.x, {{{s}}}" for s in used]
-    body = [re.sub(r"\{(\w+)\}", lambda m: "{" + moved.get(m.group(1), m.group(1)) + "}", ln) for ln in body]
+    used = _moved_inputs(body)
+    moved = {"P": "pm", **{x: "m_" + x.lower() for x in used}}
+    head = list(B["radial_slab"]) + [f"mad {{m_{x.lower()}}}, {{D{x}}}, {{dum}}.x, {{{x}}}" for x in used]
+    body = _renamed(body, moved)
     out = body.index("mov oC0, {e}")
     return head + body[:out] + list(B["radial_weight"]) + body[out:]
 
 
+def _renamed(lines: list, rename: dict) -> list:
+    """Symbolic lines with some of their {symbols} renamed."""
+    return [re.sub(r"\{(\w+)\}", lambda m: "{" + rename.get(m.group(1), m.group(1)) + "}", ln) for ln in lines]
+
+
+def _moved_inputs(lines: list) -> list:
+    """The interpolators the lines read besides P and VIEW, in order: those a fragment moved
+    along its ray takes with it."""
+    used = []
+    for ln in lines:
+        for sym in re.findall(r"\{(\w+)\}", ln):
+            if _is_input(sym) and sym not in ("P", "VIEW") and sym not in used:
+                used.append(sym)
+    return used
+
+
 def _block(name: str, **rename) -> list:
     """A block's lines with some of its symbols renamed."""
-    return [re.sub(r"\{(\w+)\}", lambda m: "{" + rename.get(m.group(1), m.group(1)) + "}", ln) for ln in blocks()[name]]
+    return _renamed(blocks()[name], rename)
 
 
 def _unoccluded_lines(F: Features) -> list:
@@ -273,8 +282,7 @@ def _lines(F: Features, hg: bool = False) -> list:
     lines: list = []
 
     def add(block, **rename):
-        for ln in B[block]:
-            lines.append(re.sub(r"\{(\w+)\}", lambda m: "{" + rename.get(m.group(1), m.group(1)) + "}", ln))
+        lines.extend(_block(block, **rename))
 
     omni, parallel = F.omni, F.parallel
     need_r2 = omni or F.beam or not parallel

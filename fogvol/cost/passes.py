@@ -20,7 +20,6 @@ max(ALU cycles, texture fetches, 1) clocks, as a plane's fragment does (fogvol.c
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,14 +64,13 @@ def resolve_listing(aa: int) -> Listing:
         lines += [f"texld {{f{k}}}, {c}, {{S_FOG}}", f"texld {{s{k}}}, {c}, {{S_SURF}}",
                   f"texld {{b{k}}}, {c}, {{S_BEAUTY}}", f"texld {{d{k}}}, {c}, {{S_DEPTH}}"]
         if k == 0:
-            lines += ["mov {F}, {f0}", "mov {S}, {s0}", "add {B}, {b0}, {f0}", "mov {D}, {d0}"]
+            lines += ["mov {fsum}, {f0}", "mov {ssum}, {s0}", "add {bsum}, {b0}, {f0}", "mov {dsum}, {d0}"]
         else:
-            lines += [f"add {{F}}, {{F}}, {{f{k}}}", f"add {{S}}, {{S}}, {{s{k}}}", f"add {{B}}, {{B}}, {{b{k}}}",
-                      f"add {{B}}, {{B}}, {{f{k}}}", f"min {{D}}.x, {{D}}.x, {{d{k}}}.x"]
-    lines += ["mul {B}.xyz, {B}, {INV}.x", "mul {F}.xyz, {F}, {INV}.x", "mul {S}.xyz, {S}, {INV}.x",
-              "mov oC0, {B}", "mov oC1, {F}", "mov oC2, {S}", "mov oC3, {D}"]
-    # temporaries are lower case in the listings' convention: rename the sums
-    lines = [re.sub(r"\{([FSBD])\}", lambda m: "{" + m.group(1).lower() + "sum}", ln) for ln in lines]
+            lines += [f"add {{fsum}}, {{fsum}}, {{f{k}}}", f"add {{ssum}}, {{ssum}}, {{s{k}}}",
+                      f"add {{bsum}}, {{bsum}}, {{b{k}}}", f"add {{bsum}}, {{bsum}}, {{f{k}}}",
+                      f"min {{dsum}}.x, {{dsum}}.x, {{d{k}}}.x"]
+    lines += ["mul {bsum}.xyz, {bsum}, {INV}.x", "mul {fsum}.xyz, {fsum}, {INV}.x", "mul {ssum}.xyz, {ssum}, {INV}.x",
+              "mov oC0, {bsum}", "mov oC1, {fsum}", "mov oC2, {ssum}", "mov oC3, {dsum}"]
     return _listing(f"resolve:{aa}x{aa}", lines)
 
 

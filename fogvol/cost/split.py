@@ -108,8 +108,9 @@ def _pass_program(prog: Program, lo: int, hi: int, back: list, out: list) -> Pro
     first_s = max(used_s, default=-1) + 1
     # a spare temporary to assemble and take apart packed targets: the lowest this pass's own
     # instructions and the temporaries it carries leave free
-    used = {o.index for ins in prog.instructions[lo:hi] for o in ([ins.dst] if ins.dst is not None else []) + list(ins.srcs)
-            if o.file == "r"} | _registers(back) | _registers(out)
+    used = {o.index for ins in prog.instructions[lo:hi]
+            for o in ([ins.dst] if ins.dst is not None else []) + list(ins.srcs) if o.file == "r"}
+    used |= _registers(back) | _registers(out)
     spare = Operand("r", min(set(range(len(used) + 1)) - used))
     head, tail = [], []
     for j, t in enumerate(back):
