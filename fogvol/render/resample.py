@@ -34,6 +34,18 @@ DEPTH_SIGMA = 0.05  # relative depth difference at which a fog sample's weight h
 
 
 @wp.func
+def tap(k: int, gx: int, gy: int, wl: int, hl: int):
+    # bilinear neighbour k (0-3: x fastest) of the cell at (gx, gy), clamped to the grid
+    return wp.vec2i(wp.clamp(gx + k % 2, 0, wl - 1), wp.clamp(gy + k / 2, 0, hl - 1))
+
+
+@wp.func
+def tap_weight(k: int, fx: float, fy: float):
+    # its bilinear weight at the fractions (fx, fy) of the cell
+    return wp.where(k % 2 == 0, 1.0 - fx, fx) * wp.where(k / 2 == 0, 1.0 - fy, fy)
+
+
+@wp.func
 def upsampled(fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float), d: float, x: int, y: int,
               W: int, H: int, sigma: float, nearest: int):
     # the fog at pixel (x, y) of a W x H grid whose depth is d, from the fog's grid and depths.
@@ -61,9 +73,10 @@ def upsampled(fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
         near = wp.vec3(0.0)
         near_w = float(-1.0)
         for k in range(4):
-            xi = wp.clamp(gx + k % 2, 0, wl - 1)
-            yi = wp.clamp(gy + k / 2, 0, hl - 1)
-            wxy = wp.where(k % 2 == 0, 1.0 - fx, fx) * wp.where(k / 2 == 0, 1.0 - fy, fy)
+            t = tap(k, gx, gy, wl, hl)
+            xi = t[0]
+            yi = t[1]
+            wxy = tap_weight(k, fx, fy)
             if wp.abs(depth_lo[yi, xi] - d) * inv_gap < 1.0 and wxy > near_w:
                 near_w = wxy
                 near = fog[yi, xi]
@@ -72,9 +85,10 @@ def upsampled(fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
     acc = wp.vec3(0.0)
     wsum = float(0.0)
     for k in range(4):
-        xi = wp.clamp(gx + k % 2, 0, wl - 1)
-        yi = wp.clamp(gy + k / 2, 0, hl - 1)
-        wxy = wp.where(k % 2 == 0, 1.0 - fx, fx) * wp.where(k / 2 == 0, 1.0 - fy, fy)
+        t = tap(k, gx, gy, wl, hl)
+        xi = t[0]
+        yi = t[1]
+        wxy = tap_weight(k, fx, fy)
         gap = wp.abs(depth_lo[yi, xi] - d) * inv_gap
         g2 = gap * gap
         w = wxy / (1.0 + g2 * g2)
@@ -86,8 +100,9 @@ def upsampled(fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
     best = wp.vec3(0.0)
     best_gap = float(1.0e30)
     for k in range(4):
-        xi = wp.clamp(gx + k % 2, 0, wl - 1)
-        yi = wp.clamp(gy + k / 2, 0, hl - 1)
+        t = tap(k, gx, gy, wl, hl)
+        xi = t[0]
+        yi = t[1]
         gap = wp.abs(depth_lo[yi, xi] - d) * inv_gap
         if gap < best_gap:
             best_gap = gap
