@@ -7,7 +7,6 @@ import pytest
 import warp as wp
 
 import fogvol as fv
-from fogvol.launch import Bands
 from fogvol.reference import airlight_image, away_from_light, beside_the_rays, relative_rmse
 from fogvol.render import Renderer
 from fogvol.render.resample import DEPTH_SIGMA, joint_upsample, split_scenes
@@ -154,5 +153,5 @@ def test_a_moving_light_renders_one_shadow_map_for_both_renders():
         want = Renderer(sc.frame(f)).render(planes=16, aa=2)
         for layer in ("beauty", "fog", "surface", "depth"):
             assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
-    maps = {part: r.counters.shadow_maps for part, r in R._split.items()}
+    maps = {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
     assert maps == {"surface": 3, "fog": 0}

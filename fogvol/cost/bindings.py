@@ -152,6 +152,4 @@ def bind(listing: Listing, lc: LightConstants, medium_consts: dict, P, view, par
     if exact is not None or samples is not None:
         ahead = interpolated_inputs(lc, np.asarray(P, np.float64) + np.asarray(view, np.float64), view, par_cos)
         vals.update({"D" + k: ahead[k] - v for k, v in vals.items() if k not in ("P", "VIEW")})
-    inputs = {reg: vals[sym] for reg, sym in listing.inputs.items()}
-    constants = {idx: consts[sym] for idx, sym in listing.constants.items()}
-    return inputs, constants, textures_for(lc, listing)
+    return (*listing.bound(vals, consts), textures_for(lc, listing))

@@ -75,6 +75,15 @@ class Listing:
     features: Features | None = None
     hg: bool = False
 
+    def bound(self, values: dict, consts: dict, textures: dict | None = None):
+        """(inputs, constants[, samplers]) by register, from values by symbol: what the interpreter
+        takes. ``textures`` by symbol, where given, gives the samplers too."""
+        inputs = {reg: values[sym] for reg, sym in self.inputs.items()}
+        constants = {idx: consts[sym] for idx, sym in self.constants.items()}
+        if textures is None:
+            return inputs, constants
+        return inputs, constants, {idx: textures[sym] for idx, sym in self.samplers.items()}
+
 
 def _emit(name: str, lines: list, features=None, hg=False, is_input=None, samplers_of=SAMPLERS,
           literals=None) -> Listing:

@@ -112,8 +112,8 @@ def upsample_values(listing: Listing, fog: np.ndarray, depth_lo: np.ndarray, dep
               "HI": np.stack([(x + 0.5) / W, (y + 0.5) / H, zero, zero], 1)}
     consts = {"INV": (1.0 / wl, 1.0 / hl, 0.0, 0.0), "HALF": (0.5 / wl, 0.5 / hl, 0.0, 0.0),
               "OFFX": (1.0 / wl, 0.0, 0.0, 0.0), "OFFY": (0.0, 1.0 / hl, 0.0, 0.0), "K": (1.0, 1e-4, sigma, 1e-30)}
-    textures = {"S_FOG": fog, "S_DLO": depth_lo, "S_DHI": depth_hi}
-    return _bind(listing, values, consts, textures)
+    textures = {"S_FOG": _texture(fog), "S_DLO": _texture(depth_lo), "S_DHI": _texture(depth_hi)}
+    return listing.bound(values, consts, textures)
 
 
 def resolve_values(listing: Listing, aa: int, fog_hi, surf_hi, beauty_hi, depth_hi):
@@ -126,14 +126,7 @@ def resolve_values(listing: Listing, aa: int, fog_hi, surf_hi, beauty_hi, depth_
     for k in range(1, aa * aa):
         consts[f"OFF{k}"] = ((k % aa) / W, (k // aa) / H, 0.0, 0.0)
     textures = {"S_FOG": fog_hi, "S_SURF": surf_hi, "S_BEAUTY": beauty_hi, "S_DEPTH": depth_hi}
-    return _bind(listing, values, consts, textures)
-
-
-def _bind(listing: Listing, values: dict, consts: dict, textures: dict):
-    inputs = {reg: values[sym] for reg, sym in listing.inputs.items()}
-    constants = {idx: consts[sym] for idx, sym in listing.constants.items()}
-    samplers = {idx: _texture(textures[sym]) for idx, sym in listing.samplers.items()}
-    return inputs, constants, samplers
+    return listing.bound(values, consts, {sym: _texture(a) for sym, a in textures.items()})
 
 
 # ------------------------------------------------------------------------------------------------

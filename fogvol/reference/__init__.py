@@ -8,7 +8,7 @@ the midpoint rule, with a Richardson estimate of its own error (:mod:`.integrate
 closed-form airlight of a point light checks both (:mod:`.airlight`).
 """
 
-from .airlight import _F, airlight, airlight_image, away_from_light, beside_the_rays
+from .airlight import airlight, airlight_image, away_from_light, beside_the_rays
 from .integrate import ReferenceResult, relative_rmse, render_reference
 from .light import Textures, blocker_f64, clip_superellipse, light_f64, smoothstep
 from .raycast import ShadowMapF64, cast_grid, cube_face, shadow_pcf

@@ -20,7 +20,8 @@ import types as _types
 from ..launch import Chunks, chunk_rows, planes_in
 from .device import LightFrame, Split, View, slab, sphere_interval, udiv
 from .plane_kernel import plane_kernel
-from .renderer import FrameBuffers, Renderer, render
+from .frame import FrameBuffers
+from .renderer import Renderer, render
 from .result import LightStats, RenderResult
 from .scattering import shade_fragments
 from .setup import FrameSettings, LightSetup, Placement, place_lights

@@ -9,7 +9,6 @@ frame that repeats the last one runs as one captured graph.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import warp as wp
@@ -24,80 +23,13 @@ from ..options import DEFAULT_OPTIONS, RenderOptions
 from ..scene import Scene
 from ..shadow import build_shadow_map
 from .device import View
+from .frame import FrameBuffers, FrameKeys, FrameMemo, RendererCounters
 from .kernels import add_partials, composite, primary_rays
 from .keys import SceneKeys
-from .resample import combine, split_scenes
 from .result import LightStats, RenderResult
 from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights
+from .split_frame import SplitFrames
 from .values import make_split, make_view
-
-
-@dataclass(eq=False)
-class FrameBuffers:
-    """A frame's device layers: the two pairs the lights accumulate into (fog and surface,
-    fragments rasterized and shaded), the g-buffer and the beauty."""
-
-    layers: wp.array  # (2, H, W) vec3: fog, surface
-    counters: wp.array  # (2, H, W) float: fill, shaded
-    depth: wp.array
-    normal: wp.array
-    albedo: wp.array
-    beauty: wp.array
-    seen_by: tuple | None = None  # (camera key, geometry) its g-buffer was traced for
-    fog: wp.array = field(init=False)
-    surf: wp.array = field(init=False)
-    fill: wp.array = field(init=False)
-    shaded: wp.array = field(init=False)
-
-    def __post_init__(self):
-        self.fog, self.surf = self.layers[0], self.layers[1]
-        self.fill, self.shaded = self.counters[0], self.counters[1]
-
-    @staticmethod
-    def new(W: int, H: int, device, gbuffer: tuple | None = None) -> "FrameBuffers":
-        """Fresh cleared layers (one allocation and one clear per pair); ``gbuffer``: (depth,
-        normal, albedo) to use, else empty ones."""
-        if gbuffer is None:
-            gbuffer = (wp.empty((H, W), dtype=float, device=device), wp.empty((H, W), dtype=wp.vec3, device=device),
-                       wp.empty((H, W), dtype=wp.vec3, device=device))
-        return FrameBuffers(layers=wp.zeros((2, H, W), dtype=wp.vec3, device=device),
-                            counters=wp.zeros((2, H, W), dtype=float, device=device), depth=gbuffer[0],
-                            normal=gbuffer[1], albedo=gbuffer[2], beauty=wp.empty((H, W), dtype=wp.vec3, device=device))
-
-    def outputs(self) -> tuple:
-        return self.beauty, self.fog, self.surf, self.depth, self.fill, self.shaded
-
-
-@dataclass
-class RendererCounters:
-    """What a Renderer has done so far (read-only for callers): host work a repeated frame skips."""
-
-    frames: int = 0
-    lights_set_up: int = 0  # LightSetups made (a moved or changed light, or new settings)
-    primary_rays: int = 0  # g-buffers traced (a moved camera or changed meshes)
-    graphs_captured: int = 0  # repeated frames captured as one graph (GPU path)
-    shadow_maps: int = 0  # shadow maps rendered (a moved or changed light; meshes changed)
-
-
-@dataclass(frozen=True)
-class FrameKeys:
-    """A frame's scene objects by key (fogvol.render.keys)."""
-
-    camera: object
-    medium: object
-    lights: tuple
-
-
-@dataclass
-class FrameMemo:
-    """The last replayed frame: repeated while its key holds."""
-
-    key: tuple
-    buffers: FrameBuffers
-    ops: list  # recorded launches and arrays to clear, in order
-    light_stats: list
-    setups: list  # kept with the ops: their arrays live while the ops may run
-    graph: object = None  # the ops captured, from their first rerun
 
 
 class Renderer:
@@ -144,7 +76,7 @@ class Renderer:
         self._last_setups: list = []
         self._compile_seconds = 0.0
         self.counters = RendererCounters()
-        self._split: dict = {}  # the surfaces' and the fog's Renderers of a split frame
+        self._split = SplitFrames(self._split_renderer)  # the Renderers of split frames (aa, fog_scale)
         # False: no composite where no chunked light needs one (its beauty layer is left
         # unwritten): a split frame's surfaces render, whose beauty combine makes
         self._composites = True
@@ -184,9 +116,7 @@ class Renderer:
     def close(self):
         self._memo = None
         self.bands.close()
-        for r in self._split.values():
-            r.close()
-        self._split.clear()
+        self._split.close()
 
     def light_setups(self) -> list:
         """The LightSetup of each of the scene's lights in the last frame (None where not seen)."""
@@ -493,35 +423,18 @@ class Renderer:
 
     def _render_split(self, t0, fs: FrameSettings, to_host: bool) -> RenderResult:
         """A frame whose fog is shaded at fs.fog_scale of the output resolution and whose surfaces
-        at fs.aa x fs.aa samples per pixel (fogvol.render.resample)."""
-        try:
-            scenes = dict(zip(("surface", "fog"), split_scenes(self.scene, fs.fog_scale, fs.aa)))
-        except FieldError as e:  # the samples' resolution is past the limits
-            W, H = self.scene.camera.resolution
-            raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
-                              value=fs.aa) from None
-        frames = {}
-        for part, sc in scenes.items():
-            r = self._split.get(part)
-            if r is None:
-                r = self._split[part] = Renderer(sc, device=self.device.alias, threads=self.threads,
-                                                 reuse_shadow_maps=self.reuse_shadow_maps, options=self.options)
-                r._composites = part == "fog"  # the surfaces' beauty is composited by combine
-            else:
-                r.set_scene(sc)
-            if part == "fog":
-                # the same meshes' shadow maps (the fog's are black, which no map sees): the
-                # surfaces render's, made this frame for a moved light, serve the fog's too
-                r._maps = self._split["surface"]._maps
-            frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
-                                    placement=fs.placement, exact_slabs=fs.exact_slabs,
-                                    shadow_samples=fs.shadow_samples, stats=fs.stats and part == "fog", full=fs.full,
-                                    to_host=False)
-            self._compile_seconds += r._compile_seconds
-        out = combine(frames["fog"], frames["surface"], self._split["surface"]._view(), self.scene.camera.resolution,
-                      fs.aa, self.scene.render.background, self.scene.medium.sigma_t, self.device, self.bands)
+        at fs.aa x fs.aa samples per pixel (fogvol.render.split_frame)."""
+        before = self._split.compile_seconds
+        out, light_stats = self._split.render(self.scene, fs, self.device, self.bands)
+        self._compile_seconds += self._split.compile_seconds - before
         layers = (out.beauty, out.fog, out.surface, out.depth, out.fill, out.shaded)
-        return self._result(t0, layers, to_host, fs, frames["fog"].lights, kept=False)
+        return self._result(t0, layers, to_host, fs, light_stats, kept=False)
+
+    def _split_renderer(self, scene: Scene, composites: bool) -> "Renderer":
+        r = Renderer(scene, device=self.device.alias, threads=self.threads, reuse_shadow_maps=self.reuse_shadow_maps,
+                     options=self.options)
+        r._composites = composites
+        return r
 
     def _frame_buffers(self, W: int, H: int) -> FrameBuffers:
         """The replay path's frame buffers, kept between frames (and the launches that write them)."""

@@ -2,9 +2,9 @@
 
 ``fog_scale`` (1, 1/2 or 1/4) shades the sampling planes at that fraction of the output
 resolution; ``aa = N`` traces the primary rays, the surfaces and the depth buffer at N x N
-samples per output pixel. A frame with either is made by two Renderers of the same scene: one at
-N x N the output resolution with every light lighting surfaces only (primary rays, surfaces,
-depth), one at the fog's resolution for the planes. The fog is brought to the surfaces'
+samples per output pixel. A frame with either is made by two Renderers of the same scene
+(fogvol.render.split_frame): one at N x N the output resolution with every light lighting
+surfaces only (primary rays, surfaces, depth), one at the fog's resolution for the planes. The fog is brought to the surfaces'
 resolution by a joint bilateral upsampling guided by both depth buffers (each high-resolution
 pixel takes the bilinear neighbours of its low-resolution position whose depth is within a
 few percent of its own, or the neighbour nearest its depth when none is: fog never bleeds across
@@ -16,9 +16,6 @@ and the whole resolved to the output pixels:
 * depth: the nearest of the N x N samples (a compositing tool's depth stays a surface's);
 * cost (fill and shaded): the fragments the fog's planes rasterized and shaded, spread evenly
   over the output pixels each fog pixel covers, so that their sums are the frame's fragments.
-
-The two Renderers share the shadow maps: the fog's reads the maps the surfaces' render made
-(the same meshes; the fog's are black, which no map sees).
 """
 
 from __future__ import annotations
@@ -180,13 +177,14 @@ class SplitLayers:
     shaded: wp.array
 
 
-def combine(fog_frame, surf_frame, surf_view, resolution: tuple, aa: int, background, sigma_t: float, device,
-            bands) -> SplitLayers:
-    """The output layers from the fog Renderer's frame and the surfaces Renderer's (both with
-    their layers on ``device``, as from render(to_host=False); the surfaces' frame's beauty is
-    not read: it is composited here, from its ``surf_view``, the scene's ``background`` and the
-    medium's ``sigma_t``); each launch in the CPU's row ``bands`` (fogvol.launch.Bands)."""
-    W, H = resolution
+def combine(fog_frame, surf_frame, surf_view, scene, device, bands) -> SplitLayers:
+    """The output layers of ``scene``'s split frame from the fog Renderer's frame and the surfaces
+    Renderer's (both with their layers on ``device``, as from render(to_host=False); the
+    surfaces' frame, at aa x aa the scene's resolution, has no beauty: it is composited here, from
+    its ``surf_view``, the scene's background and the medium's sigma_t); each launch in the CPU's
+    row ``bands`` (fogvol.launch.Bands)."""
+    W, H = scene.camera.resolution
+    aa = surf_frame.depth.shape[1] // W
 
     def run(kernel, shape, inputs):
         def launch(a, b, band):
@@ -198,7 +196,7 @@ def combine(fog_frame, surf_frame, surf_view, resolution: tuple, aa: int, backgr
     out = SplitLayers(*(wp.empty((H, W), dtype=t, device=device) for t in (wp.vec3, wp.vec3, wp.vec3, float, float,
                                                                               float)))
     run(upsample_resolve, (H, W), [aa, fog_frame.fog, fog_frame.depth, DEPTH_SIGMA, nearest, surf_view,
-                                   wp.vec3(*background), float(sigma_t), surf_frame.surface, surf_frame.depth,
+                                   wp.vec3(*scene.render.background), float(scene.medium.sigma_t), surf_frame.surface, surf_frame.depth,
                                    fog_frame.fill, fog_frame.shaded, out.fog, out.surface, out.beauty, out.depth,
                                    out.fill, out.shaded])
     return out

@@ -10,7 +10,6 @@ next run completes it.
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict
 
