@@ -28,7 +28,7 @@ def omni_scene(sigma_s, sigma_a, pos, I0, res=(48, 27)):
 
 
 def test_special_function_by_hand():
-    from fogvol.reference import _F
+    from fogvol.reference.airlight import _F
 
     assert float(_F(0.0, 0.7)) == pytest.approx(0.7, rel=1e-12)  # A = 0: the integrand is 1
     # A small: exp(-A tan x) ~ 1 - A tan x, integral of tan is -ln cos
