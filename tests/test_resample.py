@@ -155,3 +155,25 @@ def test_a_moving_light_renders_one_shadow_map_for_both_renders():
             assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
     maps = {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
     assert maps == {"surface": 3, "fog": 0}
+
+
+def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
+    # every kernel load is said to take 100 s: the first frame (which loads) has them taken off
+    # its time; the next one (the same scene, nothing loaded) takes off nothing
+    import fogvol.render.renderer as renderer_module
+
+    loads = []
+
+    def slow_load(*args, **kwargs):
+        loads.append(args)
+        return 100.0
+
+    monkeypatch.setattr(renderer_module, "load", slow_load)
+    sc = fv.load_scene(scene_path("dusty_room"))
+    R = Renderer(sc.replace(camera=sc.camera.replace(resolution=(32, 18))))
+    first = R.render(planes=8, aa=2, fog_scale=0.5)
+    n = len(loads)
+    second = R.render(planes=8, aa=2, fog_scale=0.5)
+    assert n > 0 and len(loads) == n
+    assert first.seconds < -100.0 * n + 60.0
+    assert 0.0 < second.seconds < 60.0

@@ -424,9 +424,8 @@ class Renderer:
     def _render_split(self, t0, fs: FrameSettings, to_host: bool) -> RenderResult:
         """A frame whose fog is shaded at fs.fog_scale of the output resolution and whose surfaces
         at fs.aa x fs.aa samples per pixel (fogvol.render.split_frame)."""
-        before = self._split.compile_seconds
         out, light_stats = self._split.render(self.scene, fs, self.device, self.bands)
-        self._compile_seconds += self._split.compile_seconds - before
+        self._compile_seconds += self._split.compile_seconds
         layers = (out.beauty, out.fog, out.surface, out.depth, out.fill, out.shaded)
         return self._result(t0, layers, to_host, fs, light_stats, kept=False)
 

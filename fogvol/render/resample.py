@@ -4,13 +4,13 @@
 resolution; ``aa = N`` traces the primary rays, the surfaces and the depth buffer at N x N
 samples per output pixel. A frame with either is made by two Renderers of the same scene
 (fogvol.render.split_frame): one at N x N the output resolution with every light lighting
-surfaces only (primary rays, surfaces, depth), one at the fog's resolution for the planes. The fog is brought to the surfaces'
-resolution by a joint bilateral upsampling guided by both depth buffers (each high-resolution
-pixel takes the bilinear neighbours of its low-resolution position whose depth is within a
-few percent of its own, or the neighbour nearest its depth when none is: fog never bleeds across
-a depth edge; fog shaded at the output's resolution, as with aa alone, takes the one neighbour
-of matching depth nearest the pixel instead, so that it is not blurred), added to the surfaces,
-and the whole resolved to the output pixels:
+surfaces only (primary rays, surfaces, depth), one at the fog's resolution for the planes. The
+fog is brought to the surfaces' resolution by a joint bilateral upsampling guided by both depth
+buffers (each high-resolution pixel takes the bilinear neighbours of its low-resolution position
+whose depth is within a few percent of its own, or the neighbour nearest its depth when none
+is: fog never bleeds across a depth edge; fog shaded at the output's resolution, as with aa
+alone, takes the one neighbour of matching depth nearest the pixel instead, so that it is not
+blurred), added to the surfaces, and the whole resolved to the output pixels:
 
 * beauty, fog and surface: the mean of the N x N samples (a box filter);
 * depth: the nearest of the N x N samples (a compositing tool's depth stays a surface's);
@@ -195,10 +195,10 @@ def combine(fog_frame, surf_frame, surf_view, scene, device, bands) -> SplitLaye
     nearest = int(fog_frame.depth.shape == (H, W))
     out = SplitLayers(*(wp.empty((H, W), dtype=t, device=device) for t in (wp.vec3, wp.vec3, wp.vec3, float, float,
                                                                               float)))
-    run(upsample_resolve, (H, W), [aa, fog_frame.fog, fog_frame.depth, DEPTH_SIGMA, nearest, surf_view,
-                                   wp.vec3(*scene.render.background), float(scene.medium.sigma_t), surf_frame.surface, surf_frame.depth,
-                                   fog_frame.fill, fog_frame.shaded, out.fog, out.surface, out.beauty, out.depth,
-                                   out.fill, out.shaded])
+    backdrop = [wp.vec3(*scene.render.background), float(scene.medium.sigma_t)]
+    run(upsample_resolve, (H, W), [aa, fog_frame.fog, fog_frame.depth, DEPTH_SIGMA, nearest, surf_view, *backdrop,
+                                   surf_frame.surface, surf_frame.depth, fog_frame.fill, fog_frame.shaded, out.fog,
+                                   out.surface, out.beauty, out.depth, out.fill, out.shaded])
     return out
 
 

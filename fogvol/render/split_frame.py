@@ -31,6 +31,7 @@ class SplitFrames:
 
     @property
     def compile_seconds(self) -> float:
+        """Seconds the last frame spent compiling kernels (each Renderer counts its own frame's)."""
         return sum(r._compile_seconds for r in self.renderers.values())
 
     def render(self, scene, fs: FrameSettings, device, bands) -> tuple:
