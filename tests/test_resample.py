@@ -177,3 +177,22 @@ def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
     assert n > 0 and len(loads) == n
     assert first.seconds < -100.0 * n + 60.0
     assert 0.0 < second.seconds < 60.0
+
+
+def test_moving_meshes_render_one_shadow_map_for_both_renders():
+    # a mesh that moves every frame: both renders move to the frame before either renders, so
+    # the shared maps are dropped once and made once, by the surfaces render
+    sc = fv.load_scene(scene_path("stage_spot"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)))
+    R = Renderer(sc)
+    for f in range(3):
+        meshes = list(sc.meshes)
+        meshes[1] = meshes[1].replace(translate=(0.1 * f, 0.0, 0.0))
+        frame = sc.replace(meshes=meshes)
+        R.set_scene(frame)
+        got = R.render(planes=16, aa=2)
+        want = Renderer(frame).render(planes=16, aa=2)
+        for layer in ("beauty", "fog", "surface", "depth"):
+            assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
+    maps = {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
+    assert maps == {"surface": 3, "fog": 0}

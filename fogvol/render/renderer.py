@@ -118,6 +118,16 @@ class Renderer:
         self.bands.close()
         self._split.close()
 
+    @property
+    def compile_seconds(self) -> float:
+        """Seconds the last frame spent compiling and loading kernels (left out of its seconds)."""
+        return self._compile_seconds
+
+    def share_shadow_maps(self, other: "Renderer"):
+        """Keep shadow maps in ``other``'s store (a Renderer of the same meshes): a map either
+        makes serves both."""
+        self._maps = other._maps
+
     def light_setups(self) -> list:
         """The LightSetup of each of the scene's lights in the last frame (None where not seen)."""
         return list(self._last_setups)
@@ -150,7 +160,8 @@ class Renderer:
             self._maps[key] = sm
         return sm
 
-    def _view(self, cam_key=None) -> View:
+    def view(self, cam_key=None) -> View:
+        """The camera's view constants (kept while the camera stays)."""
         cam = self.scene.camera
         cam_key = self.keys(cam) if cam_key is None else cam_key
         if self._view_cache is None or self._view_cache[0] != cam_key:
@@ -173,7 +184,7 @@ class Renderer:
         """Primary rays: the depth buffer, normals and albedo as device arrays."""
         cam = self.scene.camera
         W, H = cam.width, cam.height
-        view = self._view() if view is None else view
+        view = self.view() if view is None else view
         depth = wp.empty((H, W), dtype=float, device=self.device)
         normal = wp.empty((H, W), dtype=wp.vec3, device=self.device)
         albedo = wp.empty((H, W), dtype=wp.vec3, device=self.device)
@@ -188,7 +199,7 @@ class Renderer:
         scene's lights, against ``depth`` (a device depth buffer; default: the primary rays')."""
         fs = self._settings(planes=planes, placement=placement)
         depth = self.primary()[0] if depth is None else depth
-        return place_lights(self.scene.lights, self.scene.camera, self._view(), depth, fs.planes, fs.placement,
+        return place_lights(self.scene.lights, self.scene.camera, self.view(), depth, fs.planes, fs.placement,
                             self.device, rows=rows)
 
     def _settings(self, stats=False, full=False, **given) -> FrameSettings:
@@ -215,7 +226,7 @@ class Renderer:
             if before_place is not None:
                 before_place()  # the depth buffer is read for the planes' far end
             split = splits_planes(self.options, self.device)
-            placed = place_lights([sc.lights[i] for i in missing], sc.camera, self._view(keys.camera), depth,
+            placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device, rows=split)
             if len(self._setup_cache) > 256:
                 self._setup_cache.clear()
@@ -313,7 +324,7 @@ class Renderer:
         sc = self.scene
         keys = FrameKeys(camera=self.keys(sc.camera), medium=self.keys(sc.medium),
                          lights=tuple(map(self.keys, sc.lights)))
-        view = self._view(keys.camera)
+        view = self.view(keys.camera)
         self.counters.frames += 1
         if self.replay and self.bands.pool is None and not fs.stats:
             return self._render_replayed(t0, fs, keys, view, to_host)

@@ -32,7 +32,7 @@ class SplitFrames:
     @property
     def compile_seconds(self) -> float:
         """Seconds the last frame spent compiling kernels (each Renderer counts its own frame's)."""
-        return sum(r._compile_seconds for r in self.renderers.values())
+        return sum(r.compile_seconds for r in self.renderers.values())
 
     def render(self, scene, fs: FrameSettings, device, bands) -> tuple:
         """(SplitLayers on ``device``, the fog render's LightStats) of one frame of ``scene``."""
@@ -42,18 +42,16 @@ class SplitFrames:
             W, H = scene.camera.resolution
             raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
                               value=fs.aa) from None
+        # both moved to this frame first: a Renderer whose meshes changed drops the shared
+        # shadow maps, which the surfaces render then makes once for both
+        renderers = {part: self._renderer(part, scenes[part]) for part in PARTS}
         frames = {}
-        for part in PARTS:
-            r = self._renderer(part, scenes[part])
-            if part == "fog":
-                # the same meshes' shadow maps (the fog's are black, which no map sees): the
-                # surfaces render's, made this frame for a moved light, serve the fog's too
-                r._maps = self.renderers["surface"]._maps
+        for part, r in renderers.items():
             frames[part] = r.render(planes=fs.planes, precision=fs.precision, rounding=fs.rounding, jitter=fs.jitter,
                                     placement=fs.placement, exact_slabs=fs.exact_slabs,
                                     shadow_samples=fs.shadow_samples, stats=fs.stats and part == "fog", full=fs.full,
                                     to_host=False)
-        out: SplitLayers = combine(frames["fog"], frames["surface"], self.renderers["surface"]._view(), scene,
+        out: SplitLayers = combine(frames["fog"], frames["surface"], self.renderers["surface"].view(), scene,
                                    device, bands)
         return out, frames["fog"].lights
 
@@ -62,6 +60,10 @@ class SplitFrames:
         if r is None:
             # the surfaces' beauty is composited by combine
             r = self.renderers[part] = self._make(scene, composites=part == "fog")
+            if part == "fog":
+                # the same meshes' shadow maps (the fog's are black, which no map sees): the
+                # surfaces render's, made for a moved light, serve the fog's too
+                r.share_shadow_maps(self.renderers["surface"])
         else:
             r.set_scene(scene)
         return r
