@@ -6,6 +6,7 @@ error names the file, the field path (``light[1].roundness``) and the value.
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import stat
@@ -538,15 +539,26 @@ def _read_text(path: str) -> str:
         raise FogvolError(f"cannot read scene file: {exc.strerror or exc}", file=path) from None
 
 
-def load_scene(path: str) -> Scene:
-    """Read and validate a scene file; meshes load lazily but are checked for existence here."""
-    text = _read_text(path)
+def _parse_toml(text: str, path: str) -> dict:
+    # Nesting too deep for the stack ends in a RecursionError inside tomllib. The collector is
+    # off meanwhile: run at that depth, any object's __del__ (a Warp array's, a mesh's) would
+    # fail too, and Python would print each failure to stderr beside the one-line error.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except RecursionError:
         raise FogvolError("malformed TOML: nested too deeply", file=path) from None
     except Exception as exc:  # noqa: BLE001 (TOMLDecodeError, and ValueError for integers of over 4300 digits)
         raise FogvolError(f"malformed TOML: {exc}".split("\n")[0][:200], file=path) from None
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def load_scene(path: str) -> Scene:
+    """Read and validate a scene file; meshes load lazily but are checked for existence here."""
+    doc = _parse_toml(_read_text(path), path)
     scene = scene_from_dict(doc, file=path, base_dir=os.path.dirname(os.path.abspath(path)))
     for i, m in enumerate(scene.meshes):
         full = os.path.join(m.base_dir, m.file)

@@ -63,6 +63,34 @@ def test_malformed_toml(write_scene):
     expect_error(write_scene, BASE + "\n[camera\n", "malformed TOML")
 
 
+def test_too_deep_nesting_is_one_error_with_the_collector_off(write_scene, monkeypatch):
+    # a nesting too deep for the stack: one error, and the collector does not run inside the
+    # parse (at that depth every __del__ it ran, a Warp array's, would fail and be printed beside
+    # the error, as the fuzzer saw); afterwards it is as it was
+    import gc
+    import tomllib
+
+    import fogvol.scene as scene_module
+
+    seen = []
+    real_loads = tomllib.loads
+
+    def loads(text):
+        seen.append(gc.isenabled())
+        return real_loads(text)
+
+    monkeypatch.setattr(scene_module.tomllib, "loads", loads)
+    deep = BASE + "\ndeep = " + "[" * 100_000 + "]" * 100_000 + "\n"
+    expect_error(write_scene, deep, "nested too deeply")
+    assert seen == [False] and gc.isenabled()
+    gc.disable()
+    try:
+        fv.load_scene(write_scene(BASE))
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
 def test_unknown_field(write_scene):
     expect_error(write_scene, BASE + "bogus = 3\n", "light[0].bogus = 3", "unknown field")
 
