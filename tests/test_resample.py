@@ -196,3 +196,22 @@ def test_moving_meshes_render_one_shadow_map_for_both_renders():
             assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
     maps = {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
     assert maps == {"surface": 3, "fog": 0}
+
+
+def test_a_renderer_of_split_frames_builds_no_mesh_of_its_own(monkeypatch):
+    # its two internal Renderers trace the meshes; its own copy (a BVH) is built only when one
+    # of its frames needs it
+    built = []
+    real_mesh = wp.Mesh
+
+    def counted(*args, **kwargs):
+        built.append(1)
+        return real_mesh(*args, **kwargs)
+
+    monkeypatch.setattr(wp, "Mesh", counted)
+    sc = fv.load_scene(scene_path("stage_spot"))
+    R = Renderer(sc.replace(camera=sc.camera.replace(resolution=(32, 18))))
+    split = R.render(planes=8, aa=2)
+    assert len(built) == 2 and np.isfinite(split.beauty).all()
+    R.render(planes=8)
+    assert len(built) == 3

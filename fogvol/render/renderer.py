@@ -91,18 +91,40 @@ class Renderer:
         v, f, alb = scene.geometry()
         memory.check(scene, self.device, len(f))
         self.has_mesh = len(f) > 0
-        if self.has_mesh:
-            self.mesh = wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
-                                indices=wp.array(f.ravel(), dtype=int, device=self.device))
-            self.face_albedo = wp.array(alb, dtype=wp.vec3, device=self.device)
-        else:
-            self.mesh = None
-            self.face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
+        self._faces = len(f)
+        # uploaded (and the BVH built) when a frame first needs them: a Renderer that makes only
+        # split frames hands its meshes to its two internal Renderers and never does
+        self._triangles = (v, f, alb)
+        self._mesh = self._face_albedo = None
         self._geometry = self._geometry_key(scene)
         self._maps.clear()
         self._gbuffer = None
         self._setup_cache = {}
         self._replay.clear()
+
+    def _upload_meshes(self):
+        v, f, alb = self._triangles
+        if self.has_mesh:
+            self._mesh = wp.Mesh(points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=self.device),
+                                 indices=wp.array(f.ravel(), dtype=int, device=self.device))
+            self._face_albedo = wp.array(alb, dtype=wp.vec3, device=self.device)
+        else:
+            self._face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
+        self._triangles = None
+
+    @property
+    def mesh(self):
+        """The scene's meshes as one Warp mesh on the device (None without meshes)."""
+        if self._triangles is not None:
+            self._upload_meshes()
+        return self._mesh
+
+    @property
+    def face_albedo(self):
+        """Each triangle's albedo on the device (one unused entry without meshes)."""
+        if self._triangles is not None:
+            self._upload_meshes()
+        return self._face_albedo
 
     def set_scene(self, scene: Scene):
         """Render another state of the scene (a frame of its animation): the meshes are rebuilt only
@@ -110,7 +132,7 @@ class Renderer:
         if self._geometry_key(scene) != self._geometry:
             self._build_meshes(scene)
         elif scene.camera.resolution != self.scene.camera.resolution:
-            memory.check(scene, self.device, len(self.face_albedo) if self.has_mesh else 0)
+            memory.check(scene, self.device, self._faces)
         self.scene = scene
 
     def close(self):
