@@ -141,20 +141,25 @@ def test_bad_modes_name_the_field():
         Renderer(wide).render(aa=4, planes=1)
 
 
+def _split_shadow_maps(frames: list) -> dict:
+    """Render ``frames`` (aa 2) with one Renderer, each against a fresh Renderer's frame; the
+    shadow maps each of its split frames' two renders made."""
+    R = Renderer(frames[0])
+    for i, frame in enumerate(frames):
+        R.set_scene(frame)
+        got = R.render(planes=16, aa=2)
+        want = Renderer(frame).render(planes=16, aa=2)
+        for layer in ("beauty", "fog", "surface", "depth"):
+            assert np.array_equal(getattr(got, layer), getattr(want, layer)), (i, layer)
+    return {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
+
+
 def test_a_moving_light_renders_one_shadow_map_for_both_renders():
     # the split frame's two renders share the meshes' shadow maps: a moved light's map is
     # rendered once a frame, and the frame is the one a fresh Renderer makes
     sc = fv.load_scene(scene_path("sun_sweep"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(64, 36)))
-    R = Renderer(sc)
-    for f in (0, 40, 80):
-        R.set_scene(sc.frame(f))
-        got = R.render(planes=16, aa=2)
-        want = Renderer(sc.frame(f)).render(planes=16, aa=2)
-        for layer in ("beauty", "fog", "surface", "depth"):
-            assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
-    maps = {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
-    assert maps == {"surface": 3, "fog": 0}
+    assert _split_shadow_maps([sc.frame(f) for f in (0, 40, 80)]) == {"surface": 3, "fog": 0}
 
 
 def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
@@ -184,18 +189,13 @@ def test_moving_meshes_render_one_shadow_map_for_both_renders():
     # the shared maps are dropped once and made once, by the surfaces render
     sc = fv.load_scene(scene_path("stage_spot"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)))
-    R = Renderer(sc)
-    for f in range(3):
+
+    def moved(f):
         meshes = list(sc.meshes)
         meshes[1] = meshes[1].replace(translate=(0.1 * f, 0.0, 0.0))
-        frame = sc.replace(meshes=meshes)
-        R.set_scene(frame)
-        got = R.render(planes=16, aa=2)
-        want = Renderer(frame).render(planes=16, aa=2)
-        for layer in ("beauty", "fog", "surface", "depth"):
-            assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
-    maps = {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
-    assert maps == {"surface": 3, "fog": 0}
+        return sc.replace(meshes=meshes)
+
+    assert _split_shadow_maps([moved(f) for f in range(3)]) == {"surface": 3, "fog": 0}
 
 
 def test_a_renderer_of_split_frames_builds_no_mesh_of_its_own(monkeypatch):
