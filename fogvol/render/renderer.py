@@ -90,7 +90,6 @@ class Renderer:
     def _build_meshes(self, scene: Scene):
         v, f, alb = scene.geometry()
         memory.check(scene, self.device, len(f))
-        self.has_mesh = len(f) > 0
         self._faces = len(f)
         # uploaded (and the BVH built) when a frame first needs them: a Renderer that makes only
         # split frames hands its meshes to its two internal Renderers and never does
@@ -111,6 +110,10 @@ class Renderer:
         else:
             self._face_albedo = wp.zeros(1, dtype=wp.vec3, device=self.device)
         self._triangles = None
+
+    @property
+    def has_mesh(self) -> bool:
+        return self._faces > 0
 
     @property
     def mesh(self):
