@@ -169,3 +169,19 @@ def test_kept_primary_rays_follow_the_camera_and_meshes(replay):
     every = Renderer(sc, threads=1, reuse_shadow_maps=False, options=RenderOptions(replay=replay))
     r1, r2 = every.render(planes=16), every.render(planes=16)
     assert np.array_equal(r1.beauty, r2.beauty)
+
+
+def test_aa_frames_replayed_equal_the_direct_paths():
+    """aa on the GPU's path: the pixels to refine listed in one launch and the lights launched over
+    every pixel's samples (those past the list returning at once). A moving light's frames and a
+    repeated frame (captured) equal the CPU's direct path, whose list is joined on the host."""
+    sc = small(fv.load_scene(scene_path("sun_sweep")), 64, 36)
+    R = Renderer(sc.frame(0), threads=1, options=RenderOptions(replay=True))
+    for f in (0, 30, 30, 30):
+        frame = sc.frame(f)
+        R.set_scene(frame)
+        got = R.render(planes=16, aa=2)
+        want = Renderer(frame, threads=2).render(planes=16, aa=2)
+        for layer in ("beauty", "fog", "surface", "depth"):
+            assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
+        assert np.isfinite(got.beauty).all()

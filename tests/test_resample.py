@@ -76,32 +76,81 @@ def test_cost_layers_keep_the_frames_fragments():
     assert got.fragments_shaded == lo.fragments_shaded
 
 
+def _listed(R: Renderer) -> np.ndarray:
+    # the pixels the last aa frame of R lit by their samples
+    return R._split.renderers["surface"].multisampled.listed()
+
+
 @pytest.mark.parametrize("background", [(0.0, 0.0, 0.0), (0.2, 0.5, 1.25)], ids=["black", "lit background"])
-def test_aa_is_the_larger_frame_resolved(background):
-    # surfaces, depth and beauty of aa=2 are those of the frame at twice the resolution, box
-    # filtered (depth: the nearest); its fog is shaded once per output pixel; the background,
-    # seen through the fog past the far plane, composited sample by sample
+def test_aa_is_the_larger_frame_resolved_where_it_lists_pixels(background):
+    # aa=2 lists the pixels whose samples see different surfaces or whose light varies: their
+    # surfaces and beauty are those of the frame at twice the resolution, box filtered; the
+    # others are the plain frame's, lit at their centres. Depth: the nearest sample everywhere;
+    # the background, seen through the fog past the far plane, composited sample by sample
     sc = fv.load_scene(scene_path("stage_spot"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)), render=sc.render.replace(background=background))
-    big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(96, 54)))).render(planes=32)
+    big_scene = sc.replace(camera=sc.camera.replace(resolution=(96, 54)))
+    big = Renderer(big_scene).render(planes=32)
     R = Renderer(sc)
     aa = R.render(planes=32, aa=2)
+    listed = _listed(R)
     plain = R.render(planes=32)
 
     def box(a):
         return a.reshape(27, 2, 48, 2, *a.shape[2:]).mean(axis=(1, 3))
 
-    assert np.allclose(aa.surface, box(big.surface), rtol=1e-5, atol=1e-7)
+    # every silhouette: samples of one pixel whose normals or albedos differ, or whose depths
+    # jump (from the primary rays at twice the resolution)
+    _, normal, albedo = (a.numpy().reshape(27, 2, 48, 2, -1) for a in Renderer(big_scene).primary())
+    n0, a0 = normal[:, :1, :, :1], albedo[:, :1, :, :1]
+    edges = ((np.sum(normal * n0, axis=-1) < np.cos(np.radians(5.0))).any(axis=(1, 3))
+             | (albedo != a0).any(axis=(1, 3, 4)) | (np.ptp(big.depth.reshape(27, 2, 48, 2), axis=(1, 3)) > 0.2 * aa.depth))
+    assert edges.any() and listed[edges].all()
+    assert 0 < listed.sum() < listed.size
+    assert np.allclose(aa.surface[listed], box(big.surface)[listed], rtol=1e-5, atol=1e-7)
+    assert np.allclose((aa.beauty - aa.fog)[listed], box(big.beauty - big.fog)[listed], rtol=1e-5, atol=1e-7)
+    for layer in ("surface", "fog", "beauty"):
+        assert np.array_equal(getattr(aa, layer)[~listed], getattr(plain, layer)[~listed]), layer
     assert np.array_equal(aa.depth, big.depth.reshape(27, 2, 48, 2).min(axis=(1, 3)))
     assert aa.fragments_shaded == pytest.approx(plain.fragments_shaded, rel=1e-6)
-    # beauty = fog + surfaces (+ the background where a sample sees it)
-    assert relative_rmse(aa.beauty - aa.fog, box(big.beauty - big.fog)) < 1e-5
     if any(background):
         assert (big.depth >= sc.camera.far).any() and not np.allclose(big.beauty - big.fog, big.surface)
+    # the whole surface layer: near the supersampled one, far nearer than the plain frame's
+    err, err_plain = relative_rmse(aa.surface, box(big.surface)), relative_rmse(plain.surface, box(big.surface))
+    assert err < 0.1 * err_plain and err < 0.02
     # fog away from the silhouettes is the plain frame's fog (shaded at the output resolution,
     # taken by the samples of each pixel as they are)
     flat = np.abs(box(big.depth) - aa.depth) < 1e-3 * aa.depth
     assert np.array_equal(aa.fog[flat], plain.fog[flat])
+
+
+def test_aa_lists_a_shadow_edge_on_a_flat_floor():
+    # one plane, one albedo: no silhouette, but the shadow of a box crosses it; the pixels the
+    # shadow's edge crosses are listed (their light varies), the ones away from it are not
+    import trimesh
+
+    floor = trimesh.creation.box(extents=(20.0, 0.1, 20.0))
+    floor.apply_translation((0.0, -0.05, 0.0))
+    block = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    block.apply_translation((0.0, 0.5, 0.0))
+    sc = fv.Scene(camera=fv.Camera(resolution=(48, 32), position=(0.0, 6.0, 0.0), look_at=(0.0, 0.0, 0.0),
+                                   up=(0.0, 0.0, -1.0)),
+                  lights=[fv.Uberlight(position=(5.0, 3.0, 1.0), aim=(-2.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+                                       volumetric=False, width=2.0, height=2.0)],
+                  meshes=[fv.Mesh(mesh=floor), fv.Mesh(mesh=block)])
+    big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(96, 64)))).render(planes=8)
+    R = Renderer(sc)
+    aa = R.render(planes=8, aa=2)
+    listed = _listed(R)
+    box = big.surface.reshape(32, 2, 48, 2, 3).mean(axis=(1, 3))
+    plain = R.render(planes=8).surface
+    # where the centre's light is off the pixel's mean: an edge inside the pixel
+    off = np.abs(plain - box).max(axis=2) > 0.05 * box.max()
+    assert off.any() and listed[off].all()
+    assert np.allclose(aa.surface[listed], box[listed], rtol=1e-5, atol=1e-7)
+    assert np.abs(aa.surface - box).max() < 0.01 * box.max()
+    assert relative_rmse(aa.surface, box) < 0.05 * relative_rmse(plain, box)
+    assert listed.sum() < 0.5 * listed.size
 
 
 @pytest.mark.parametrize("fog_scale", [0.5, 0.25])
@@ -141,14 +190,14 @@ def test_bad_modes_name_the_field():
         Renderer(wide).render(aa=4, planes=1)
 
 
-def _split_shadow_maps(frames: list) -> dict:
-    """Render ``frames`` (aa 2) with one Renderer, each against a fresh Renderer's frame; the
-    shadow maps each of its split frames' two renders made."""
+def _split_shadow_maps(frames: list, **modes) -> dict:
+    """Render ``frames`` (aa 2 and ``modes``) with one Renderer, each against a fresh Renderer's
+    frame; the shadow maps each of its split frames' two renders made."""
     R = Renderer(frames[0])
     for i, frame in enumerate(frames):
         R.set_scene(frame)
-        got = R.render(planes=16, aa=2)
-        want = Renderer(frame).render(planes=16, aa=2)
+        got = R.render(planes=16, aa=2, **modes)
+        want = Renderer(frame).render(planes=16, aa=2, **modes)
         for layer in ("beauty", "fog", "surface", "depth"):
             assert np.array_equal(getattr(got, layer), getattr(want, layer)), (i, layer)
     return {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
@@ -159,7 +208,10 @@ def test_a_moving_light_renders_one_shadow_map_for_both_renders():
     # rendered once a frame, and the frame is the one a fresh Renderer makes
     sc = fv.load_scene(scene_path("sun_sweep"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(64, 36)))
-    assert _split_shadow_maps([sc.frame(f) for f in (0, 40, 80)]) == {"surface": 3, "fog": 0}
+    frames = [sc.frame(f) for f in (0, 40, 80)]
+    # made by the render that runs first: the plain frame's (aa) or the fog's (fog_scale)
+    assert _split_shadow_maps(frames) == {"surface": 0, "lit": 3}
+    assert _split_shadow_maps(frames, fog_scale=0.5) == {"surface": 0, "fog": 3}
 
 
 def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
@@ -186,7 +238,7 @@ def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
 
 def test_moving_meshes_render_one_shadow_map_for_both_renders():
     # a mesh that moves every frame: both renders move to the frame before either renders, so
-    # the shared maps are dropped once and made once, by the surfaces render
+    # the shared maps are dropped once and made once, by the render that runs first
     sc = fv.load_scene(scene_path("stage_spot"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)))
 
@@ -195,7 +247,8 @@ def test_moving_meshes_render_one_shadow_map_for_both_renders():
         meshes[1] = meshes[1].replace(translate=(0.1 * f, 0.0, 0.0))
         return sc.replace(meshes=meshes)
 
-    assert _split_shadow_maps([moved(f) for f in range(3)]) == {"surface": 3, "fog": 0}
+    assert _split_shadow_maps([moved(f) for f in range(3)]) == {"surface": 0, "lit": 3}
+    assert _split_shadow_maps([moved(f) for f in range(3)], fog_scale=0.5) == {"surface": 0, "fog": 3}
 
 
 def test_a_renderer_of_split_frames_builds_no_mesh_of_its_own(monkeypatch):

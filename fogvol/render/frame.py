@@ -30,14 +30,15 @@ class FrameBuffers:
         self.fill, self.shaded = self.counters[0], self.counters[1]
 
     @staticmethod
-    def new(W: int, H: int, device, gbuffer: tuple | None = None) -> "FrameBuffers":
-        """Fresh cleared layers (one allocation and one clear per pair); ``gbuffer``: (depth,
-        normal, albedo) to use, else empty ones."""
+    def new(W: int, H: int, device, gbuffer: tuple | None = None, cleared: bool = True) -> "FrameBuffers":
+        """Fresh layers (one allocation and, where ``cleared``, one clear per pair); ``gbuffer``:
+        (depth, normal, albedo) to use, else empty ones."""
         if gbuffer is None:
             gbuffer = (wp.empty((H, W), dtype=float, device=device), wp.empty((H, W), dtype=wp.vec3, device=device),
                        wp.empty((H, W), dtype=wp.vec3, device=device))
-        return FrameBuffers(layers=wp.zeros((2, H, W), dtype=wp.vec3, device=device),
-                            counters=wp.zeros((2, H, W), dtype=float, device=device), depth=gbuffer[0],
+        make = wp.zeros if cleared else wp.empty
+        return FrameBuffers(layers=make((2, H, W), dtype=wp.vec3, device=device),
+                            counters=make((2, H, W), dtype=float, device=device), depth=gbuffer[0],
                             normal=gbuffer[1], albedo=gbuffer[2], beauty=wp.empty((H, W), dtype=wp.vec3, device=device))
 
     def outputs(self) -> tuple:

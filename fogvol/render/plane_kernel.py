@@ -348,7 +348,11 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
                     fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float),
                     counts: wp.array2d(dtype=int), bounds: wp.array(dtype=float),
-                    partial: wp.array3d(dtype=wp.vec3), chunk_rows: wp.array(dtype=wp.vec4i), split: Split):
+                    partial: wp.array3d(dtype=wp.vec3), chunk_rows: wp.array(dtype=wp.vec4i), split: Split,
+                    samples: int, pixels: wp.array(dtype=wp.vec2i)):
+        # samples > 0 (a surfaces-only light): the launch lights the samples of listed pixels
+        # (fogvol.render.multisample), samples x samples each, the index's pixel being
+        # pixels[1 + x0 + index / samples^2] and pixels[0][0] how many are listed
         tx_, ty_, c, owner, e = launch_pixel(wp.tid(), split, chunk_rows)
         px = tx_ + x0
         py = ty_ + y0
@@ -356,11 +360,23 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
         if wp.static(full):
             parallel = lp.parallel
         if wp.static(surfaces_only):
-            # no planes: the depth buffer first (every sample of an aa frame's surfaces runs
-            # this), then whether the surface point lies inside the light volume's clip planes
-            # (where light_interval's [s0, s1] would hold it), then its light
+            if samples > 0:
+                nn = samples * samples
+                i = wp.tid()
+                slot = x0 + i / nn
+                if slot >= pixels[0][0]:
+                    return
+                k = i - (i / nn) * nn
+                pix = pixels[1 + slot]
+                px = pix[0] * samples + k % samples
+                py = pix[1] * samples + k / samples
+            # no planes: the depth buffer and the albedo first (every sample of an aa frame's
+            # surfaces runs this, and the samples it does not light are black: multisample), then
+            # whether the surface point lies inside the light volume's clip planes (where
+            # light_interval's [s0, s1] would hold it), then its light
             s_surf = depth[py, px]
-            if s_surf < view.far:
+            alb = albedo[py, px]
+            if s_surf < view.far and (alb[0] != 0.0 or alb[1] != 0.0 or alb[2] != 0.0):
                 sxy = image_plane(view, px, py)
                 v = wp.vec3(sxy[0], sxy[1], -1.0)
                 if inside_clips(s_surf * v, fr.clip0, fr.clip1, fr.clip2, fr.clip3, fr.clip4, fr.clip5):

@@ -26,6 +26,7 @@ from .device import View
 from .frame import FrameBuffers, FrameKeys, FrameMemo, RendererCounters
 from .kernels import add_partials, composite, primary_rays
 from .keys import SceneKeys
+from .multisample import Guide, Multisample, clear_listed, coherence, list_length, select
 from .result import LightStats, RenderResult
 from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights
 from .split_frame import SplitFrames
@@ -68,7 +69,8 @@ class Renderer:
         self._view_cache = None
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
-                            table=wp.zeros(1, dtype=wp.vec4i, device=dev), rows=wp.zeros(1, dtype=int, device=dev))
+                            table=wp.zeros(1, dtype=wp.vec4i, device=dev), rows=wp.zeros(1, dtype=int, device=dev),
+                            pixels=wp.zeros(1, dtype=wp.vec2i, device=dev))
         self._no_counts = wp.zeros((1, 1), dtype=int, device=dev)
         self._buffers: FrameBuffers | None = None  # kept on the replay path, with its recorded launches
         self._memo: FrameMemo | None = None
@@ -80,6 +82,10 @@ class Renderer:
         # False: no composite where no chunked light needs one (its beauty layer is left
         # unwritten): a split frame's surfaces render, whose beauty combine makes
         self._composites = True
+        # a Guide: this Renderer's frames are the samples of an aa frame, lit where the guide
+        # asks (fogvol.render.multisample); set by a split frame for its surfaces render
+        self.multisample: Guide | None = None
+        self._multisample: Multisample | None = None
         self._build_meshes(scene)
 
     # -- scene ---------------------------------------------------------------------------------
@@ -270,14 +276,16 @@ class Renderer:
                 self._setup_cache[full_keys[i]] = setup
         return [self._setup_cache[k] for k in full_keys]
 
-    def _light_inputs(self, setup: LightSetup, view: View, buf: FrameBuffers, counts):
-        """make_inputs for a light's plane launch (see _launch_rows)."""
+    def _light_inputs(self, setup: LightSetup, view: View, buf: FrameBuffers, counts, listed: Multisample = None):
+        """make_inputs for a light's plane launch (see _launch_rows); ``listed``: a surfaces-only
+        light's launch over the listed pixels' samples (ox: the first listed pixel)."""
         x0, y0, x1, y1 = setup.rect
+        samples, pixels = (0, self._unused["pixels"]) if listed is None else (listed.n, listed.pixels)
 
         def inputs(ox=x0, oy=y0, band=0, rows=y1 - y0):
             return [view, ox, oy, band, setup.frame, setup.params, buf.depth, buf.normal, buf.albedo, buf.fog,
                     buf.surf, buf.fill, buf.shaded, counts, setup.bounds, setup.partial, setup.table,
-                    make_split(x1 - x0, rows)]
+                    make_split(x1 - x0, rows), samples, pixels]
 
         return inputs
 
@@ -363,9 +371,33 @@ class Renderer:
         if not (self.reuse_shadow_maps and g is not None and g[0] == seen_by):
             g = (seen_by, self.primary(view))
             self._gbuffer = g if self.reuse_shadow_maps else None
-        buf = FrameBuffers.new(cam.width, cam.height, self.device, gbuffer=g[1])
+        # a frame of samples lit adaptively writes only its listed samples, which it clears
+        guided = self.multisample is not None
+        buf = FrameBuffers.new(cam.width, cam.height, self.device, gbuffer=g[1], cleared=not guided)
         setups = self._last_setups = self._setups(buf.depth, fs, keys)
         last = self._folded(setups)
+        ms = self._multisample_for(setups)
+        if ms is None and guided:
+            buf.layers.zero_()
+            buf.counters.zero_()
+        if ms is None:
+            light_stats, pending = self._launch_lights(setups, view, buf, fs, last)
+        else:
+            light_stats, pending = self._launch_listed(ms, setups, view, buf, fs, g), []
+        if fs.stats:
+            self._read_counts(pending, fs.planes)
+        # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
+        # under the GIL) would otherwise be a good part of the work
+        folded = setups[last] if last is not None else None
+        if self._composites or folded is not None:
+            self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
+                              bands=self.threads)
+        depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
+        return self._result(t0, buf.outputs(), to_host, fs, light_stats,
+                            kept=(False, False, False, depth_kept, False, False))
+
+    def _launch_lights(self, setups: list, view: View, buf: FrameBuffers, fs: FrameSettings, last) -> tuple:
+        """Each seen light's launches into ``buf`` (the direct path); (LightStats, pending counts)."""
         light_stats, pending = [], []
         bd = self.options.cuda_block_dim if self.device.is_cuda else None
         for i, setup in enumerate(setups):
@@ -384,17 +416,56 @@ class Renderer:
                 self._launch_rows(setup.kernel, setup.rect, inputs, block_dim=bd, flat=True)
             light_stats.append(self._light_stats(setup, fs))
             pending.append((light_stats[-1], counts))
-        if fs.stats:
-            self._read_counts(pending, fs.planes)
-        # one band per thread: every pixel costs alike, and each launch's Python side (~0.15 ms,
-        # under the GIL) would otherwise be a good part of the work
-        folded = setups[last] if last is not None else None
-        if self._composites or folded is not None:
-            self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
-                              bands=self.threads)
-        depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
-        return self._result(t0, buf.outputs(), to_host, fs, light_stats,
-                            kept=(False, False, False, depth_kept, False, False))
+        return light_stats, pending
+
+    def _launch_listed(self, ms: Multisample, setups: list, view: View, buf: FrameBuffers, fs: FrameSettings,
+                       gbuffer) -> list:
+        """The surfaces-only lights of an adaptively lit frame on the samples of the pixels the
+        guide lists (fogvol.render.multisample; the direct path); their LightStats."""
+        guide = self.multisample
+        h, w = ms.base.shape
+        if ms.stale(gbuffer, guide.depth):
+            self._launch_rows(coherence, (0, 0, w, h), lambda ox, oy, band, rows: [oy] + ms.coherence_inputs(
+                view, buf.depth, buf.normal, buf.albedo, guide))
+        ms.counters.zero_()
+        ran = []
+
+        def listing(a, b, band):
+            ran.append((a, band))
+            wp.launch(select, dim=(b - a, w), inputs=[a] + ms.select_inputs(band, guide), device=self.device)
+
+        # (few bands: a launch's Python side is much of so little work)
+        self.bands.run(select, h, listing, self.threads)
+        ms.join(ran)
+        self.bands.run(clear_listed, ms.length, lambda a, b, band: wp.launch(
+            clear_listed, dim=b - a, inputs=[a, ms.n, ms.pixels, buf.surf], device=self.device), self.threads)
+        nn = ms.n * ms.n
+        light_stats = []
+        for setup in setups:
+            if setup is None:
+                continue
+            inputs = self._light_inputs(setup, view, buf, self._no_counts, listed=ms)
+            self.bands.run(setup.kernel, ms.length, lambda a, b, band, inputs=inputs, kernel=setup.kernel: wp.launch(
+                kernel, dim=(b - a) * nn, inputs=inputs(a, 0, band), device=self.device), 2 * self.threads)
+            light_stats.append(self._light_stats(setup, fs))
+        return light_stats
+
+    def _multisample_for(self, setups: list) -> Multisample | None:
+        """The state of this frame's samples where it is lit adaptively (fogvol.render.multisample),
+        or None where every sample is lit: no guide, or a frame with fog (only surfaces are
+        refined)."""
+        guide = self.multisample
+        if guide is None or any(s is not None and s.frame.fog != 0 for s in setups):
+            return None
+        W, H = self.scene.camera.resolution
+        if self._multisample is None or not self._multisample.fits(guide.n, W, H):
+            self._multisample = Multisample.new(guide.n, W, H, self.bands.count, self.device)
+        return self._multisample
+
+    @property
+    def multisampled(self) -> Multisample | None:
+        """The last adaptively lit frame's state (None before one)."""
+        return self._multisample
 
     def _render_replayed(self, t0, fs: FrameSettings, keys: FrameKeys, view: View, to_host: bool) -> RenderResult:
         """Recorded launches, replayed (the GPU's path); a frame that repeats the last one reruns
@@ -430,19 +501,11 @@ class Renderer:
 
         setups = self._last_setups = self._setups(b.depth, fs, keys, before_place=flush)
         last = self._folded(setups)
-        light_stats = []
-        for i, setup in enumerate(setups):
-            if setup is None:
-                continue
-            x0, y0, x1, y1 = setup.rect
-            inputs = self._light_inputs(setup, view, b, self._no_counts)
-            ops.append(self._replay.record(("light", i), (view, setup, b), setup.kernel,
-                                           setup.launch_rows * (x1 - x0), inputs,
-                                           block_dim=self.options.cuda_block_dim if self.device.is_cuda else None))
-            if setup.n_chunks > 1 and i != last:
-                ops.append(self._replay.record(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0),
-                                               self._sums_inputs(setup, b)))
-            light_stats.append(self._light_stats(setup, fs))
+        ms = self._multisample_for(setups)
+        if ms is None:
+            light_stats = self._record_lights(setups, view, b, fs, last, ops)
+        else:
+            light_stats = self._record_listed(ms, setups, view, b, fs, traced, ops)
         folded = setups[last] if last is not None else None
         if self._composites or folded is not None:
             name = ("composite", tuple(sc.render.background), float(sc.medium.sigma_t))
@@ -456,6 +519,47 @@ class Renderer:
         else:
             self._memo = None
         return self._result(t0, b.outputs(), to_host, fs, light_stats)
+
+    def _record_lights(self, setups: list, view: View, b: FrameBuffers, fs: FrameSettings, last, ops: list) -> list:
+        """Each seen light's launches into ``b`` appended to ``ops`` (the replay path); their
+        LightStats."""
+        light_stats = []
+        for i, setup in enumerate(setups):
+            if setup is None:
+                continue
+            x0, y0, x1, y1 = setup.rect
+            inputs = self._light_inputs(setup, view, b, self._no_counts)
+            ops.append(self._replay.record(("light", i), (view, setup, b), setup.kernel,
+                                           setup.launch_rows * (x1 - x0), inputs,
+                                           block_dim=self.options.cuda_block_dim if self.device.is_cuda else None))
+            if setup.n_chunks > 1 and i != last:
+                ops.append(self._replay.record(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0),
+                                               self._sums_inputs(setup, b)))
+            light_stats.append(self._light_stats(setup, fs))
+        return light_stats
+
+    def _record_listed(self, ms: Multisample, setups: list, view: View, b: FrameBuffers, fs: FrameSettings,
+                       traced: bool, ops: list) -> list:
+        """_launch_listed on the replay path: the list made in one launch, and each light launched
+        over every pixel's samples, those past the list's end returning at once."""
+        rec, guide = self._replay.record, self.multisample
+        shape = ms.base.shape
+        ms.length = None
+        if ms.stale(b, guide.depth) or traced:
+            ops.append(rec("coherence", (view, b, ms, guide.depth), coherence, shape,
+                           lambda: [0] + ms.coherence_inputs(view, b.depth, b.normal, b.albedo, guide)))
+        ops.append(ms.counters)
+        ops.append(rec("select", (ms, guide.surface), select, shape, lambda: [0] + ms.select_inputs(0, guide)))
+        ops.append(rec("list length", (ms,), list_length, 1, lambda: [ms.counters, ms.pixels]))
+        light_stats = []
+        for i, setup in enumerate(setups):
+            if setup is None:
+                continue
+            inputs = self._light_inputs(setup, view, b, self._no_counts, listed=ms)
+            ops.append(rec(("listed light", i), (view, setup, b, ms), setup.kernel, ms.capacity * ms.n * ms.n,
+                           lambda inputs=inputs: inputs(0, 0, 0)))
+            light_stats.append(self._light_stats(setup, fs))
+        return light_stats
 
     def _render_split(self, t0, fs: FrameSettings, to_host: bool) -> RenderResult:
         """A frame whose fog is shaded at fs.fog_scale of the output resolution and whose surfaces

@@ -116,20 +116,20 @@ def joint_upsample(y0: int, fog: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d
     out[y, x] = upsampled(fog, depth_lo, depth_hi[y, x], x, y, out.shape[1], out.shape[0], sigma, nearest)
 
 
-@wp.kernel(enable_backward=False, module="unique")
-def upsample_resolve(y0: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
-                     sigma: float, nearest: int, view_hi: View, background: wp.vec3, sigma_t: float,
-                     surf_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float),
-                     fill_lo: wp.array2d(dtype=float), shaded_lo: wp.array2d(dtype=float),
-                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3), beauty: wp.array2d(dtype=wp.vec3),
-                     depth: wp.array2d(dtype=float), fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float)):
-    # an output pixel from its n x n samples, each sample's fog upsampled where it is needed and
-    # its beauty composited here (the surfaces' render makes none): colours by their mean, depth
-    # by the nearest; and its share of the fragments of the fog pixel it lies in. Fog given at
-    # the samples' resolution (nearest = 1, its own depths) is taken as it is: this is then the
-    # resolve alone
-    ty, x = wp.tid()
-    y = ty + y0
+@wp.struct
+class Resolved:
+    fog: wp.vec3
+    surface: wp.vec3
+    beauty: wp.vec3
+    depth: float
+
+
+@wp.func
+def resolve_samples(x: int, y: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
+                    sigma: float, nearest: int, view_hi: View, background: wp.vec3, sigma_t: float,
+                    surf_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float)):
+    # output pixel (x, y) from its n x n samples, each sample's fog upsampled where it is needed
+    # and its beauty composited: colours by their mean, depth by the nearest
     H = depth_hi.shape[0]
     W = depth_hi.shape[1]
     f = wp.vec3(0.0)
@@ -147,10 +147,32 @@ def upsample_resolve(y0: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_l
         b = b + (sk + background_seen(view_hi, xi, yi, dk, background, sigma_t)) + fk
         d = wp.min(d, dk)
     inv = 1.0 / float(n * n)
-    fog[y, x] = f * inv
-    surf[y, x] = s * inv
-    beauty[y, x] = b * inv
-    depth[y, x] = d
+    r = Resolved()
+    r.fog = f * inv
+    r.surface = s * inv
+    r.beauty = b * inv
+    r.depth = d
+    return r
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def upsample_resolve(y0: int, n: int, fog_lo: wp.array2d(dtype=wp.vec3), depth_lo: wp.array2d(dtype=float),
+                     sigma: float, nearest: int, view_hi: View, background: wp.vec3, sigma_t: float,
+                     surf_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float),
+                     fill_lo: wp.array2d(dtype=float), shaded_lo: wp.array2d(dtype=float),
+                     fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3), beauty: wp.array2d(dtype=wp.vec3),
+                     depth: wp.array2d(dtype=float), fill: wp.array2d(dtype=float), shaded: wp.array2d(dtype=float)):
+    # an output pixel from its n x n samples (resolve_samples; the surfaces' render makes no
+    # beauty), and its share of the fragments of the fog pixel it lies in. Fog given at the
+    # samples' resolution (nearest = 1, its own depths) is taken as it is: this is then the
+    # resolve alone
+    ty, x = wp.tid()
+    y = ty + y0
+    r = resolve_samples(x, y, n, fog_lo, depth_lo, sigma, nearest, view_hi, background, sigma_t, surf_hi, depth_hi)
+    fog[y, x] = r.fog
+    surf[y, x] = r.surface
+    beauty[y, x] = r.beauty
+    depth[y, x] = r.depth
     hl = fill_lo.shape[0]
     wl = fill_lo.shape[1]
     ly = wp.min(y * hl / fill.shape[0], hl - 1)
