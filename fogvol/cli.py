@@ -283,7 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="point-sample every slab (no exact inverse-square falloff of radial lights)")
     r.add_argument("--shadow-samples", type=int, help="N > 1: a slab a shadow edge crosses takes N shadow lookups")
     r.add_argument("--fog-scale", type=float, help="shade the planes at 1, 0.5 or 0.25 of the resolution")
-    r.add_argument("--aa", type=int, help="anti-aliasing: N x N surface samples per pixel (1-4)")
+    r.add_argument("--aa", type=int, help="anti-aliasing: N x N samples per pixel (1-4), surfaces lit at every "
+                   "sample where the pixel has an edge")
     r.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     r.add_argument("--half", action="store_true", help="store the colour layers as half floats")
     r.add_argument("--layers", help="layers to write, comma-separated, each NAME, NAME:half or NAME:float: "

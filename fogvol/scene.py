@@ -274,7 +274,7 @@ class RenderSettings:
     exact_slabs: bool = True  # slabs integrate a radial light's inverse-square falloff exactly (docs/model.md)
     shadow_samples: int = 1  # N > 1: a slab a shadow edge crosses takes the mean of N unoccluded fractions
     fog_scale: float = 1.0  # the planes shaded at 1, 1/2 or 1/4 of the output resolution, then upsampled
-    aa: int = 1  # N: N x N primary rays, surfaces and depth per pixel (anti-aliasing), 1..4
+    aa: int = 1  # N: N x N primary rays and depth per pixel, surfaces lit adaptively (anti-aliasing), 1..4
     background: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):

@@ -103,8 +103,9 @@ def test_aa_is_the_larger_frame_resolved_where_it_lists_pixels(background):
     # jump (from the primary rays at twice the resolution)
     _, normal, albedo = (a.numpy().reshape(27, 2, 48, 2, -1) for a in Renderer(big_scene).primary())
     n0, a0 = normal[:, :1, :, :1], albedo[:, :1, :, :1]
+    jumps = np.ptp(big.depth.reshape(27, 2, 48, 2), axis=(1, 3)) > 0.2 * aa.depth
     edges = ((np.sum(normal * n0, axis=-1) < np.cos(np.radians(5.0))).any(axis=(1, 3))
-             | (albedo != a0).any(axis=(1, 3, 4)) | (np.ptp(big.depth.reshape(27, 2, 48, 2), axis=(1, 3)) > 0.2 * aa.depth))
+             | (albedo != a0).any(axis=(1, 3, 4)) | jumps)
     assert edges.any() and listed[edges].all()
     assert 0 < listed.sum() < listed.size
     assert np.allclose(aa.surface[listed], box(big.surface)[listed], rtol=1e-5, atol=1e-7)

@@ -13,6 +13,11 @@ a listing here that computes the same pixels:
 * the resolve (where aa > 1): one fragment per output pixel, writing beauty, fog, surface and
   depth to four render targets from its aa x aa samples (``resolve_listing``).
 
+With aa alone (fog at the output's resolution) the renderer resolves only the pixels that
+fogvol.render.multisample lists, which an R3x0 would mark in the stencil buffer; the passes are
+costed as if every pixel were listed, an upper bound (which pixels are listed depends on the
+frame's light, which the cost model does not render).
+
 A listing that does not fit ps_2_0 (the resolve at aa 3 and 4 fetches more than 32 texels) is
 costed as fogvol.cost.split's passes, as the fog-plane shaders are. Each fragment of a pass costs
 max(ALU cycles, texture fetches, 1) clocks, as a plane's fragment does (fogvol.cost.model).

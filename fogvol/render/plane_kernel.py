@@ -370,10 +370,10 @@ def _build(F: Features, hg: bool, stats: bool, equi: bool, chunked: bool, option
                 pix = pixels[1 + slot]
                 px = pix[0] * samples + k % samples
                 py = pix[1] * samples + k / samples
-            # no planes: the depth buffer and the albedo first (every sample of an aa frame's
-            # surfaces runs this, and the samples it does not light are black: multisample), then
-            # whether the surface point lies inside the light volume's clip planes (where
-            # light_interval's [s0, s1] would hold it), then its light
+            # no planes: the depth buffer and the albedo first (a black surface is not lit: a
+            # fog_scale frame's fog render has black meshes), then whether the surface point
+            # lies inside the light volume's clip planes (where light_interval's [s0, s1] would
+            # hold it), then its light
             s_surf = depth[py, px]
             alb = albedo[py, px]
             if s_surf < view.far and (alb[0] != 0.0 or alb[1] != 0.0 or alb[2] != 0.0):

@@ -2,9 +2,11 @@
 
 ``fog_scale`` (1, 1/2 or 1/4) shades the sampling planes at that fraction of the output
 resolution; ``aa = N`` traces the primary rays, the surfaces and the depth buffer at N x N
-samples per output pixel. A frame with either is made by two Renderers of the same scene
-(fogvol.render.split_frame): one at N x N the output resolution with every light lighting
-surfaces only (primary rays, surfaces, depth), one at the fog's resolution for the planes. The
+samples per output pixel. A frame with fog_scale below 1 is made by two Renderers of the same
+scene (fogvol.render.split_frame): one at N x N the output resolution with every light lighting
+surfaces only (primary rays, surfaces, depth), one at the fog's resolution for the planes. (With
+aa alone the frame is a plain one refined by fogvol.render.multisample, whose listed pixels are
+resolved by ``resolve_samples`` as here.) The
 fog is brought to the surfaces' resolution by a joint bilateral upsampling guided by both depth
 buffers (each high-resolution pixel takes the bilinear neighbours of its low-resolution position
 whose depth is within a few percent of its own, or the neighbour nearest its depth when none

@@ -53,9 +53,8 @@ class SplitFrames:
         # both moved to this frame first: a Renderer whose meshes changed drops the shared
         # shadow maps, which the first render then makes once for both
         renderers = {part: self._renderer(part, s) for part, s in parts.items()}
-        samples = renderers.pop("surface")
-        (part, r), = renderers.items()
-        frame = r.render(**self._settings(fs, fs.stats))
+        samples = renderers["surface"]
+        frame = renderers["lit" if multisampled else "fog"].render(**self._settings(fs, fs.stats))
         if multisampled:
             samples.multisample = Guide(fs.aa, frame.surface, frame.depth)
             lit = samples.render(**self._settings(fs, False))
