@@ -81,29 +81,33 @@ def _listed(R: Renderer) -> np.ndarray:
     return R._split.renderers["surface"].multisampled.listed()
 
 
-@pytest.mark.parametrize("background", [(0.0, 0.0, 0.0), (0.2, 0.5, 1.25)], ids=["black", "lit background"])
-def test_aa_is_the_larger_frame_resolved_where_it_lists_pixels(background):
-    # aa=2 lists the pixels whose samples see different surfaces or whose light varies: their
-    # surfaces and beauty are those of the frame at twice the resolution, box filtered; the
+@pytest.mark.parametrize("background, n", [((0.0, 0.0, 0.0), 2), ((0.2, 0.5, 1.25), 2), ((0.2, 0.5, 1.25), 3)],
+                         ids=["black", "lit background", "lit background, aa 3"])
+def test_aa_is_the_larger_frame_resolved_where_it_lists_pixels(background, n):
+    # aa=n lists the pixels whose samples see different surfaces or whose light varies: their
+    # surfaces and beauty are those of the frame at n times the resolution, box filtered; the
     # others are the plain frame's, lit at their centres. Depth: the nearest sample everywhere;
     # the background, seen through the fog past the far plane, composited sample by sample
     sc = fv.load_scene(scene_path("stage_spot"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)), render=sc.render.replace(background=background))
-    big_scene = sc.replace(camera=sc.camera.replace(resolution=(96, 54)))
+    big_scene = sc.replace(camera=sc.camera.replace(resolution=(48 * n, 27 * n)))
     big = Renderer(big_scene).render(planes=32)
     R = Renderer(sc)
-    aa = R.render(planes=32, aa=2)
+    aa = R.render(planes=32, aa=n)
     listed = _listed(R)
     plain = R.render(planes=32)
 
+    def blocks(a):  # (27, n, 48, n, ...): each output pixel's samples
+        return a.reshape(27, n, 48, n, *a.shape[2:])
+
     def box(a):
-        return a.reshape(27, 2, 48, 2, *a.shape[2:]).mean(axis=(1, 3))
+        return blocks(a).mean(axis=(1, 3))
 
     # every silhouette: samples of one pixel whose normals or albedos differ, or whose depths
-    # jump (from the primary rays at twice the resolution)
-    _, normal, albedo = (a.numpy().reshape(27, 2, 48, 2, -1) for a in Renderer(big_scene).primary())
+    # jump (from the primary rays at n times the resolution)
+    _, normal, albedo = (blocks(a.numpy().reshape(27 * n, 48 * n, -1)) for a in Renderer(big_scene).primary())
     n0, a0 = normal[:, :1, :, :1], albedo[:, :1, :, :1]
-    jumps = np.ptp(big.depth.reshape(27, 2, 48, 2), axis=(1, 3)) > 0.2 * aa.depth
+    jumps = np.ptp(blocks(big.depth), axis=(1, 3)) > 0.2 * aa.depth
     edges = ((np.sum(normal * n0, axis=-1) < np.cos(np.radians(5.0))).any(axis=(1, 3))
              | (albedo != a0).any(axis=(1, 3, 4)) | jumps)
     assert edges.any() and listed[edges].all()
@@ -112,7 +116,7 @@ def test_aa_is_the_larger_frame_resolved_where_it_lists_pixels(background):
     assert np.allclose((aa.beauty - aa.fog)[listed], box(big.beauty - big.fog)[listed], rtol=1e-5, atol=1e-7)
     for layer in ("surface", "fog", "beauty"):
         assert np.array_equal(getattr(aa, layer)[~listed], getattr(plain, layer)[~listed]), layer
-    assert np.array_equal(aa.depth, big.depth.reshape(27, 2, 48, 2).min(axis=(1, 3)))
+    assert np.array_equal(aa.depth, blocks(big.depth).min(axis=(1, 3)))
     assert aa.fragments_shaded == pytest.approx(plain.fragments_shaded, rel=1e-6)
     if any(background):
         assert (big.depth >= sc.camera.far).any() and not np.allclose(big.beauty - big.fog, big.surface)
