@@ -3,7 +3,7 @@ sun_sweep's frame 239), the share of pixels lit at every sample, and the surface
 layers against the frame at N x N the resolution box-filtered (which lights every sample) and
 against the plain frame (one sample per pixel).
 
-    python bench/aa_adaptive.py [--resolution 640x360] [--planes 128] [--aa 2] [--scenes ...]
+    python bench/aa_adaptive.py [--resolution 640x360] [--planes 128] [--aa 2] [--device cpu] [--scenes ...]
 
 Relative RMSE in %; "max" is the largest difference in one pixel over the layer's largest value.
 """
@@ -37,16 +37,18 @@ def main():
     ap.add_argument("--resolution", default="640x360")
     ap.add_argument("--planes", type=int, default=128)
     ap.add_argument("--aa", type=int, default=2)
+    ap.add_argument("--device", default="cpu")
     ap.add_argument("--scenes", default=",".join(SCENES + ["sun_sweep"]), help="comma-separated scene names")
     args = ap.parse_args()
     w, h = map(int, args.resolution.split("x"))
     n = args.aa
     tab = Table(["scene", "listed %", "surface vs all samples", "max", "beauty vs all samples", "plain vs all"],
-                widths=[12, 9, 22, 8, 21, 13], title=f"{w}x{h} / {args.planes} planes, aa {n}, this machine's CPU")
+                widths=[12, 9, 22, 8, 21, 13], title=f"{w}x{h} / {args.planes} planes, aa {n}, on {args.device}")
     for name in args.scenes.split(","):
         sc = load(name, (w, h))
-        big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(w * n, h * n)))).render(planes=args.planes)
-        R = Renderer(sc)
+        big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(w * n, h * n))), device=args.device).render(
+            planes=args.planes)
+        R = Renderer(sc, device=args.device)
         aa = R.render(planes=args.planes, aa=n)
         listed = R._split.renderers["surface"].multisampled.listed()
         plain = R.render(planes=args.planes)
