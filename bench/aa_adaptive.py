@@ -50,7 +50,7 @@ def main():
             planes=args.planes)
         R = Renderer(sc, device=args.device)
         aa = R.render(planes=args.planes, aa=n)
-        listed = R._split.renderers["surface"].multisampled.listed()
+        listed = R._split.multisampled.listed()
         plain = R.render(planes=args.planes)
         surf, beauty = box(big.surface, n), box(big.beauty - big.fog, n)
         worst = np.abs(aa.surface - surf).max() / max(float(surf.max()), 1e-30)

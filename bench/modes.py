@@ -1,6 +1,7 @@
 """What fog_scale, aa and shadow_samples cost and change: each default scene (and sun_sweep's
-frame 239) at 640x360 / 128 planes, plain and with fog_scale 0.5 and 0.25, aa 2, 4 shadow
-samples, and 4 shadow samples at half the planes, on this machine's CPU (or --device).
+frame 239) at 640x360 / 128 planes, plain and with fog_scale 0.5 and 0.25, aa 2, fog_scale 0.5
+with aa 2, 4 shadow samples, and 4 shadow samples at half the planes, on this machine's CPU (or
+--device).
 
     python bench/modes.py [--device cpu] [--planes 128] [--repeats 3] [--scenes dusty_room,...]
 
@@ -24,7 +25,8 @@ from fogvol.reference import relative_rmse
 from fogvol.render import Renderer
 
 MODES = {"plain": {}, "fog_scale 0.5": dict(fog_scale=0.5), "fog_scale 0.25": dict(fog_scale=0.25), "aa 2": dict(aa=2),
-         "shadow_samples 4": dict(shadow_samples=4), "shadow_samples 4, planes / 2": dict(shadow_samples=4, halve=True)}
+         "fog_scale 0.5, aa 2": dict(fog_scale=0.5, aa=2), "shadow_samples 4": dict(shadow_samples=4),
+         "shadow_samples 4, planes / 2": dict(shadow_samples=4, halve=True)}
 
 
 def settings(kw: dict, planes: int) -> dict:

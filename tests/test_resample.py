@@ -78,7 +78,7 @@ def test_cost_layers_keep_the_frames_fragments():
 
 def _listed(R: Renderer) -> np.ndarray:
     # the pixels the last aa frame of R lit by their samples
-    return R._split.renderers["surface"].multisampled.listed()
+    return R._split.multisampled.listed()
 
 
 @pytest.mark.parametrize("background, n", [((0.0, 0.0, 0.0), 2), ((0.2, 0.5, 1.25), 2), ((0.2, 0.5, 1.25), 3)],
@@ -127,6 +127,30 @@ def test_aa_is_the_larger_frame_resolved_where_it_lists_pixels(background, n):
     # taken by the samples of each pixel as they are)
     flat = np.abs(box(big.depth) - aa.depth) < 1e-3 * aa.depth
     assert np.array_equal(aa.fog[flat], plain.fog[flat])
+
+
+def test_aa_with_a_reduced_fog_refines_the_reduced_fogs_frame():
+    # fog_scale 0.5 with aa 2: the frame at fog_scale 0.5 alone, its listed pixels made from
+    # their samples (surfaces lit at each, the fog upsampled to each from the half-resolution fog)
+    sc = fv.load_scene(scene_path("stage_spot"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(48, 28)))
+    R = Renderer(sc)
+    aa = R.render(planes=24, fog_scale=0.5, aa=2)
+    listed = _listed(R)
+    reduced = Renderer(sc).render(planes=24, fog_scale=0.5)
+    big = Renderer(sc.replace(camera=sc.camera.replace(resolution=(96, 56)))).render(planes=24)
+    blocks = big.surface.reshape(28, 2, 48, 2, 3)
+    assert 0 < listed.sum() < listed.size
+    assert np.allclose(aa.surface[listed], blocks.mean(axis=(1, 3))[listed], rtol=1e-5, atol=1e-7)
+    for layer in ("surface", "fog", "beauty", "fill", "shaded"):
+        assert np.array_equal(getattr(aa, layer)[~listed], getattr(reduced, layer)[~listed]), layer
+    assert np.array_equal(aa.depth, big.depth.reshape(28, 2, 48, 2).min(axis=(1, 3)))
+    # a listed pixel's fog: the mean of its samples' fog, each upsampled from the half-resolution
+    # fog with the sample's own depth as the guide
+    lo = Renderer(split_scenes(sc, 0.5, 1)[1]).render(planes=24)
+    want = _upsample(lo.fog, lo.depth, big.depth).reshape(28, 2, 48, 2, 3).mean(axis=(1, 3))
+    assert np.allclose(aa.fog[listed], want[listed], rtol=1e-5, atol=1e-7)
+    assert not np.allclose(aa.fog[listed], reduced.fog[listed], rtol=1e-3)
 
 
 def test_aa_lists_a_shadow_edge_on_a_flat_floor():
@@ -208,15 +232,15 @@ def _split_shadow_maps(frames: list, **modes) -> dict:
     return {part: r.counters.shadow_maps for part, r in R._split.renderers.items()}
 
 
-def test_a_moving_light_renders_one_shadow_map_for_both_renders():
-    # the split frame's two renders share the meshes' shadow maps: a moved light's map is
-    # rendered once a frame, and the frame is the one a fresh Renderer makes
+def test_a_moving_light_renders_one_shadow_map_for_all_renders():
+    # the split frame's renders share the meshes' shadow maps: a moved light's map is rendered
+    # once a frame, and the frame is the one a fresh Renderer makes
     sc = fv.load_scene(scene_path("sun_sweep"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(64, 36)))
     frames = [sc.frame(f) for f in (0, 40, 80)]
     # made by the render that runs first: the plain frame's (aa) or the fog's (fog_scale)
-    assert _split_shadow_maps(frames) == {"surface": 0, "lit": 3}
-    assert _split_shadow_maps(frames, fog_scale=0.5) == {"surface": 0, "fog": 3}
+    assert _split_shadow_maps(frames) == {"lit": 3, "samples": 0}
+    assert _split_shadow_maps(frames, fog_scale=0.5) == {"fog": 3, "surface": 0, "samples": 0}
 
 
 def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
@@ -241,9 +265,9 @@ def test_a_split_frames_time_leaves_out_only_its_own_compiling(monkeypatch):
     assert 0.0 < second.seconds < 60.0
 
 
-def test_moving_meshes_render_one_shadow_map_for_both_renders():
-    # a mesh that moves every frame: both renders move to the frame before either renders, so
-    # the shared maps are dropped once and made once, by the render that runs first
+def test_moving_meshes_render_one_shadow_map_for_all_renders():
+    # a mesh that moves every frame: all renders move to the frame before any renders, so the
+    # shared maps are dropped once and made once, by the render that runs first
     sc = fv.load_scene(scene_path("stage_spot"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(48, 27)))
 
@@ -252,8 +276,9 @@ def test_moving_meshes_render_one_shadow_map_for_both_renders():
         meshes[1] = meshes[1].replace(translate=(0.1 * f, 0.0, 0.0))
         return sc.replace(meshes=meshes)
 
-    assert _split_shadow_maps([moved(f) for f in range(3)]) == {"surface": 0, "lit": 3}
-    assert _split_shadow_maps([moved(f) for f in range(3)], fog_scale=0.5) == {"surface": 0, "fog": 3}
+    assert _split_shadow_maps([moved(f) for f in range(3)]) == {"lit": 3, "samples": 0}
+    maps = _split_shadow_maps([moved(f) for f in range(3)], fog_scale=0.5)
+    assert maps == {"fog": 3, "surface": 0, "samples": 0}
 
 
 def test_a_renderer_of_split_frames_builds_no_mesh_of_its_own(monkeypatch):

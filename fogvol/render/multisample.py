@@ -148,18 +148,20 @@ def clear_listed(first: int, n: int, pixels: wp.array(dtype=wp.vec2i), surf: wp.
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def resolve_edges(first: int, n: int, pixels: wp.array(dtype=wp.vec2i), view_hi: View, background: wp.vec3,
+def resolve_edges(first: int, n: int, pixels: wp.array(dtype=wp.vec2i), fog_lo: wp.array2d(dtype=wp.vec3),
+                  depth_lo: wp.array2d(dtype=float), nearest: int, view_hi: View, background: wp.vec3,
                   sigma_t: float, surf_hi: wp.array2d(dtype=wp.vec3), depth_hi: wp.array2d(dtype=float),
-                  depth: wp.array2d(dtype=float), fog: wp.array2d(dtype=wp.vec3), surf: wp.array2d(dtype=wp.vec3),
-                  beauty: wp.array2d(dtype=wp.vec3), fog_edges: wp.array(dtype=wp.vec3)):
-    # the listed pixels from their samples: surf and beauty rewritten in the plain frame's
-    # layers, the fog into fog_edges (their neighbours' samples read the plain fog, guided by the
-    # plain depth buffer)
+                  surf: wp.array2d(dtype=wp.vec3), beauty: wp.array2d(dtype=wp.vec3),
+                  fog_edges: wp.array(dtype=wp.vec3)):
+    # the listed pixels from their samples, their fog upsampled from the fog's frame (fog_lo,
+    # depth_lo; nearest: at the output's resolution): surf and beauty rewritten in the frame's
+    # layers, the fog into fog_edges (the fog's frame may be the frame itself, which the other
+    # listed pixels read)
     slot = wp.tid() + first
     if slot < pixels[0][0]:
         p = pixels[1 + slot]
-        r = resolve_samples(p[0], p[1], n, fog, depth, DEPTH_SIGMA, 1, view_hi, background, sigma_t, surf_hi,
-                            depth_hi)
+        r = resolve_samples(p[0], p[1], n, fog_lo, depth_lo, DEPTH_SIGMA, nearest, view_hi, background, sigma_t,
+                            surf_hi, depth_hi)
         fog_edges[slot] = r.fog
         surf[p[1], p[0]] = r.surface
         beauty[p[1], p[0]] = r.beauty
@@ -249,11 +251,12 @@ class Guide:
     depth: wp.array
 
 
-def resolve(ms: Multisample, frame, samples, view_hi: View, scene, device, bands):
-    """The aa frame's layers (a SplitLayers) from the plain ``frame`` and its adaptively lit
-    ``samples`` (both with their layers on ``device``; the samples' frame has no beauty): the
-    plain frame's layers, rewritten in place at the listed pixels, with the nearest samples'
-    depth (a copy: ``ms`` keeps its own while the g-buffers stay)."""
+def resolve(ms: Multisample, frame, samples, view_hi: View, scene, device, bands, fog_lo, depth_lo):
+    """The aa frame's layers (a SplitLayers) from the frame made so far (a RenderResult or
+    SplitLayers at the output's resolution), its adaptively lit ``samples`` (with no beauty) and
+    the fog's frame (``fog_lo``, ``depth_lo``: at the output's or the fog's resolution), all on
+    ``device``: ``frame``'s layers, rewritten in place at the listed pixels, with the nearest
+    samples' depth (a copy: ``ms`` keeps its own while the g-buffers stay)."""
     todo = ms.capacity if ms.length is None else ms.length
 
     def run(kernel, inputs):
@@ -263,8 +266,9 @@ def resolve(ms: Multisample, frame, samples, view_hi: View, scene, device, bands
         # one band per thread: a launch's Python side is much of so little work
         bands.run(kernel, todo, launch, bands.threads)
 
-    run(resolve_edges, [ms.n, ms.pixels, view_hi, wp.vec3(*scene.render.background), float(scene.medium.sigma_t),
-                        samples.surface, samples.depth, frame.depth, frame.fog, frame.surface, frame.beauty,
+    nearest = int(fog_lo.shape == frame.fog.shape)
+    run(resolve_edges, [ms.n, ms.pixels, fog_lo, depth_lo, nearest, view_hi, wp.vec3(*scene.render.background),
+                        float(scene.medium.sigma_t), samples.surface, samples.depth, frame.surface, frame.beauty,
                         ms.fog_edges])
     run(place_edges, [ms.pixels, ms.fog_edges, frame.fog])
     return SplitLayers(beauty=frame.beauty, fog=frame.fog, surface=frame.surface, depth=wp.clone(ms.nearest),

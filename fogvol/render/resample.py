@@ -1,21 +1,20 @@
-"""Fog at another resolution than the surfaces, and anti-aliasing.
+"""Fog at another resolution than the surfaces, and the resolve of samples.
 
 ``fog_scale`` (1, 1/2 or 1/4) shades the sampling planes at that fraction of the output
-resolution; ``aa = N`` traces the primary rays, the surfaces and the depth buffer at N x N
-samples per output pixel. A frame with fog_scale below 1 is made by two Renderers of the same
-scene (fogvol.render.split_frame): one at N x N the output resolution with every light lighting
-surfaces only (primary rays, surfaces, depth), one at the fog's resolution for the planes. (With
-aa alone the frame is a plain one refined by fogvol.render.multisample, whose listed pixels are
-resolved by ``resolve_samples`` as here.) The
-fog is brought to the surfaces' resolution by a joint bilateral upsampling guided by both depth
-buffers (each high-resolution pixel takes the bilinear neighbours of its low-resolution position
-whose depth is within a few percent of its own, or the neighbour nearest its depth when none
-is: fog never bleeds across a depth edge; fog shaded at the output's resolution, as with aa
-alone, takes the one neighbour of matching depth nearest the pixel instead, so that it is not
-blurred), added to the surfaces, and the whole resolved to the output pixels:
+resolution. Such a frame is made by two Renderers of the same scene (fogvol.render.split_frame):
+one at the output's resolution with every light lighting surfaces only (primary rays, surfaces,
+depth), one at the fog's resolution for the planes. The fog is brought to the surfaces'
+resolution by a joint bilateral upsampling guided by both depth buffers (each high-resolution
+pixel takes the bilinear neighbours of its low-resolution position whose depth is within a few
+percent of its own, or the neighbour nearest its depth when none is: fog never bleeds across a
+depth edge; fog shaded at the surfaces' resolution takes the one neighbour of matching depth
+nearest the pixel instead, so that it is not blurred), added to the surfaces, and resolved to
+the output pixels. ``aa = N`` then refines the frame at N x N samples per pixel where it needs
+them (fogvol.render.multisample), each listed pixel resolved from its samples by
+``resolve_samples``, the same resolve:
 
-* beauty, fog and surface: the mean of the N x N samples (a box filter);
-* depth: the nearest of the N x N samples (a compositing tool's depth stays a surface's);
+* beauty, fog and surface: the mean of the samples (a box filter);
+* depth: the nearest of the samples (a compositing tool's depth stays a surface's);
 * cost (fill and shaded): the fragments the fog's planes rasterized and shaded, spread evenly
   over the output pixels each fog pixel covers, so that their sums are the frame's fragments.
 """
@@ -204,7 +203,8 @@ class SplitLayers:
 def combine(fog_frame, surf_frame, surf_view, scene, device, bands) -> SplitLayers:
     """The output layers of ``scene``'s split frame from the fog Renderer's frame and the surfaces
     Renderer's (both with their layers on ``device``, as from render(to_host=False); the
-    surfaces' frame, at aa x aa the scene's resolution, has no beauty: it is composited here, from
+    surfaces' frame, at aa x aa the scene's resolution (aa = 1 for split frames, which multisample
+    refines), has no beauty: it is composited here, from
     its ``surf_view``, the scene's background and the medium's sigma_t); each launch in the CPU's
     row ``bands`` (fogvol.launch.Bands)."""
     W, H = scene.camera.resolution

@@ -1,22 +1,23 @@
 """A split frame: fog shaded at fog_scale of the output's resolution, surfaces at aa x aa samples
-per pixel, made by two internal Renderers.
+per pixel, made by internal Renderers (by part):
 
-With the fog at the output's resolution (aa alone) the frame is a plain one refined by adaptive
-multisampling (fogvol.render.multisample): a "lit" Renderer makes the plain frame, whose surface
-layer guides which of the "surface" Renderer's aa x aa samples are lit, and the pixels that are
-not coherent are resolved from their samples.
+* "lit": with the fog at the output's resolution (aa alone), the plain frame;
+* "surface" and "fog": with fog_scale below 1, the surfaces at the output's resolution (every
+  light surfaces-only, no beauty) and the fog at its own, with black meshes (they cut the planes
+  and cast shadows, but no surface is lit), which ``combine`` (fogvol.render.resample) upsamples,
+  composites and resolves into the frame;
+* "samples": with aa above 1, the surfaces at aa x aa samples per pixel, lit where the frame made
+  so far asks (adaptive multisampling, fogvol.render.multisample), whose listed pixels ``resolve``
+  then makes from their samples.
 
-With fog_scale below 1 the "surface" Renderer lights every sample and leaves its beauty
-uncomposited; the "fog" Renderer has black meshes (they cut the planes and cast shadows, but no
-surface is lit); ``upsample_resolve`` (fogvol.render.resample) then upsamples each sample's fog,
-composites and resolves. The Renderers share their shadow maps.
+The Renderers share their shadow maps.
 """
 
 from __future__ import annotations
 
 from ..errors import FieldError, FogvolError
-from .multisample import Guide, resolve
-from .resample import SplitLayers, combine, split_scenes
+from .multisample import Guide, Multisample, resolve
+from .resample import combine, split_scenes
 from .setup import FrameSettings
 
 
@@ -26,7 +27,7 @@ class SplitFrames:
 
     def __init__(self, make_renderer):
         self._make = make_renderer
-        self.renderers: dict = {}  # by part: "surface", "fog", "lit"
+        self.renderers: dict = {}  # by part: "lit", "surface", "fog", "samples"
 
     def close(self):
         for r in self.renderers.values():
@@ -38,32 +39,43 @@ class SplitFrames:
         """Seconds the last frame spent compiling kernels (each Renderer counts its own frame's)."""
         return sum(r.compile_seconds for r in self.renderers.values())
 
+    @property
+    def multisampled(self) -> Multisample | None:
+        """The last aa frame's listed pixels and state (None before one)."""
+        r = self.renderers.get("samples")
+        return None if r is None else r.multisampled
+
     def render(self, scene, fs: FrameSettings, device, bands) -> tuple:
         """(SplitLayers on ``device``, the fog render's LightStats) of one frame of ``scene``."""
         try:
-            surf, fog = split_scenes(scene, fs.fog_scale, fs.aa)
+            samples, fog = split_scenes(scene, fs.fog_scale, fs.aa)
+            surface = split_scenes(scene, fs.fog_scale, 1)[0]
         except FieldError as e:  # the samples' resolution is past the limits
             W, H = scene.camera.resolution
             raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
                               value=fs.aa) from None
-        multisampled = fs.fog_scale == 1.0
-        if multisampled:
-            fog = scene.replace(render=scene.render.replace(fog_scale=1.0, aa=1))
-        parts = {"surface": surf, "lit" if multisampled else "fog": fog}
-        # both moved to this frame first: a Renderer whose meshes changed drops the shared
-        # shadow maps, which the first render then makes once for both
-        renderers = {part: self._renderer(part, s) for part, s in parts.items()}
-        samples = renderers["surface"]
-        frame = renderers["lit" if multisampled else "fog"].render(**self._settings(fs, fs.stats))
-        if multisampled:
-            samples.multisample = Guide(fs.aa, frame.surface, frame.depth)
-            lit = samples.render(**self._settings(fs, False))
-            out = resolve(samples.multisampled, frame, lit, samples.view(), scene, device, bands)
+        if fs.fog_scale == 1.0:
+            parts = {"lit": scene.replace(render=scene.render.replace(fog_scale=1.0, aa=1))}
         else:
-            samples.multisample = None
-            lit = samples.render(**self._settings(fs, False))
-            out: SplitLayers = combine(frame, lit, samples.view(), scene, device, bands)
-        return out, frame.lights
+            parts = {"fog": fog, "surface": surface}
+        if fs.aa > 1:
+            parts["samples"] = samples
+        # all moved to this frame first: a Renderer whose meshes changed drops the shared
+        # shadow maps, which the first render then makes once for all
+        renderers = {part: self._renderer(part, s) for part, s in parts.items()}
+        first = next(iter(renderers.values()))
+        made = first.render(**self._settings(fs, fs.stats))
+        frame = made
+        if fs.fog_scale != 1.0:
+            surf = renderers["surface"]
+            frame = combine(made, surf.render(**self._settings(fs, False)), surf.view(), scene, device, bands)
+        if fs.aa > 1:
+            r = renderers["samples"]
+            r.multisample = Guide(fs.aa, frame.surface, frame.depth)
+            lit = r.render(**self._settings(fs, False))
+            frame = resolve(r.multisampled, frame, lit, r.view(), scene, device, bands, fog_lo=made.fog,
+                            depth_lo=made.depth)
+        return frame, made.lights
 
     @staticmethod
     def _settings(fs: FrameSettings, stats: bool) -> dict:
@@ -74,12 +86,13 @@ class SplitFrames:
     def _renderer(self, part: str, scene):
         r = self.renderers.get(part)
         if r is None:
-            # the surfaces' beauty is made by the resolve
-            r = self.renderers[part] = self._make(scene, composites=part != "surface")
-            if part != "surface":
-                # the same meshes' shadow maps (no map sees their albedo): a map either render
-                # makes for a moved light serves both
-                r.share_shadow_maps(self.renderers["surface"])
+            # the surfaces' beauty is made by combine or resolve
+            r = self._make(scene, composites=part in ("lit", "fog"))
+            if self.renderers:
+                # the same meshes' shadow maps (no map sees their albedo): a map any render makes
+                # for a moved light serves all
+                r.share_shadow_maps(next(iter(self.renderers.values())))
+            self.renderers[part] = r
         else:
             r.set_scene(scene)
         return r
