@@ -226,17 +226,28 @@ def combine(fog_frame, surf_frame, surf_view, scene, device, bands) -> SplitLaye
     return out
 
 
-def split_scenes(scene, fog_scale: float, aa: int) -> tuple:
-    """(surfaces, fog): the scenes of a split frame's two Renderers, each rendering its part
-    without splitting again; the surfaces' at aa x aa the output's resolution with every light
-    lighting surfaces only, the fog's at fog_scale of it with black meshes (no surfaces lit)."""
+def surfaces_scene(scene, aa: int = 1):
+    """The scene of a split frame's surfaces: at aa x aa the output's resolution, every light
+    lighting surfaces only, rendered without splitting again."""
     W, H = scene.camera.resolution
-    plain = scene.render.replace(fog_scale=1.0, aa=1)
-    surf = scene.replace(camera=scene.camera.replace(resolution=(W * aa, H * aa)), render=plain,
+    return scene.replace(camera=scene.camera.replace(resolution=(W * aa, H * aa)), render=plain_settings(scene),
                          lights=[l.replace(volumetric=False) if l.volumetric else l for l in scene.lights])
-    # the fog's meshes are black: they cut the planes and cast shadows, and the kernel does not
-    # light a black surface, which this frame takes from the surfaces' render instead
+
+
+def fog_scene(scene, fog_scale: float):
+    """The scene of a split frame's fog: at fog_scale of the output's resolution with black
+    meshes (they cut the planes and cast shadows, and the kernel does not light a black surface,
+    which the frame takes from the surfaces' render instead)."""
     black = [m.replace(albedo=(0.0, 0.0, 0.0)) for m in scene.meshes]
-    fog = scene.replace(camera=scene.camera.replace(resolution=fog_resolution((W, H), fog_scale)), render=plain,
-                        meshes=black)
-    return surf, fog
+    res = fog_resolution(scene.camera.resolution, fog_scale)
+    return scene.replace(camera=scene.camera.replace(resolution=res), render=plain_settings(scene), meshes=black)
+
+
+def plain_settings(scene):
+    """The scene's [render] settings without fog_scale and aa."""
+    return scene.render.replace(fog_scale=1.0, aa=1)
+
+
+def split_scenes(scene, fog_scale: float, aa: int) -> tuple:
+    """(surfaces_scene(scene, aa), fog_scene(scene, fog_scale))."""
+    return surfaces_scene(scene, aa), fog_scene(scene, fog_scale)

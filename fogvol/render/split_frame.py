@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from ..errors import FieldError, FogvolError
 from .multisample import Guide, Multisample, resolve
-from .resample import combine, split_scenes
+from .resample import combine, fog_scene, plain_settings, surfaces_scene
 from .setup import FrameSettings
 
 
@@ -47,19 +47,17 @@ class SplitFrames:
 
     def render(self, scene, fs: FrameSettings, device, bands) -> tuple:
         """(SplitLayers on ``device``, the fog render's LightStats) of one frame of ``scene``."""
-        try:
-            samples, fog = split_scenes(scene, fs.fog_scale, fs.aa)
-            surface = split_scenes(scene, fs.fog_scale, 1)[0]
-        except FieldError as e:  # the samples' resolution is past the limits
-            W, H = scene.camera.resolution
-            raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
-                              value=fs.aa) from None
         if fs.fog_scale == 1.0:
-            parts = {"lit": scene.replace(render=scene.render.replace(fog_scale=1.0, aa=1))}
+            parts = {"lit": scene.replace(render=plain_settings(scene))}
         else:
-            parts = {"fog": fog, "surface": surface}
+            parts = {"fog": fog_scene(scene, fs.fog_scale), "surface": surfaces_scene(scene)}
         if fs.aa > 1:
-            parts["samples"] = samples
+            try:
+                parts["samples"] = surfaces_scene(scene, fs.aa)
+            except FieldError as e:  # the samples' resolution is past the limits
+                W, H = scene.camera.resolution
+                raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
+                                  value=fs.aa) from None
         # all moved to this frame first: a Renderer whose meshes changed drops the shared
         # shadow maps, which the first render then makes once for all
         renderers = {part: self._renderer(part, s) for part, s in parts.items()}
