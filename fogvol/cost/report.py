@@ -68,6 +68,9 @@ def frame_lines(fc: FrameCost, part: Part, per_plane: bool = False) -> list:
             lines += plane_table(lc)
     for sp in fc.passes:
         lines.append(pass_line(sp))
+    if any(sp.listing.startswith("resolve:") for sp in fc.passes):
+        lines.append("  (the passes costed for every pixel, an upper bound: the renderer resolves only the "
+                     "pixels aa lists; docs/cost_model.md)")
     t = fc.totals
     lines.append(f"planes: {t['rasterized']} rasterized, {t['rejected']} rejected, {t['shaded']} shaded, "
                  f"{t['alu_cycles']} ALU cycles, {t['tex_fetches']} texture fetches, {t['blends']} blends")
