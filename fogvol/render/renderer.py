@@ -80,10 +80,11 @@ class Renderer:
         self.counters = RendererCounters()
         self._split = SplitFrames(self._split_renderer)  # the Renderers of split frames (aa, fog_scale)
         # False: no composite where no chunked light needs one (its beauty layer is left
-        # unwritten): a split frame's surfaces render, whose beauty combine makes
+        # unwritten): a split frame's surfaces and samples renders, whose beauty combine or
+        # resolve makes
         self._composites = True
         # a Guide: this Renderer's frames are the samples of an aa frame, lit where the guide
-        # asks (fogvol.render.multisample); set by a split frame for its surfaces render
+        # asks (fogvol.render.multisample); set by a split frame for its samples render
         self.multisample: Guide | None = None
         self._multisample: Multisample | None = None
         self._build_meshes(scene)
