@@ -10,6 +10,7 @@ mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv,noheader || true
 nproc
 FRAMES=${FRAMES:-240}
+python3 bench/moving_profile.py --device cuda:0 --profile "$OUT/moving_profile.txt" | head -48
 python3 bench/sequence.py --device cuda:0 --resolution 1920x1080 --planes 256 --frames "$FRAMES" \
     --layers beauty:half,fog:half,depth --out /tmp --json "$OUT/sequence_h100_half.json"
 python3 bench/sequence.py --device cuda:0 --resolution 1920x1080 --planes 256 --frames "$((FRAMES / 2))" \

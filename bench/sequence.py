@@ -9,6 +9,7 @@ written to EXR, and where the time goes.
 2. The sequence: in this process (frames render one after another while writer threads encode and
    write them) and, on a CPU, with the default workers (one Dask process per core), from scratch
    (--force), after every worker has loaded the scene and its kernels. Per frame (medians): render,
+   waiting for a free writer slot (queue),
    read-back wait, encode and write; frames per second end to end.
 3. The bound the disk sets: its write bandwidth, measured in the output folder (a 256 MiB file,
    fsync'd), against the bytes a frame writes; and each EXR compression's encode time and size for
@@ -143,7 +144,8 @@ def run(path, frames, opts, workers, tmp, label) -> dict:
     med = lambda key: statistics.median(getattr(r, key) for r in res) * 1e3  # noqa: E731
     size = statistics.median(os.path.getsize(r.path) for r in res)
     return dict(mode=label, workers=workers, frames=len(res), seconds=total, fps=len(res) / total,
-                steady_fps=len(res) / steady, render_ms=med("render_seconds"), readback_ms=med("readback_seconds"),
+                steady_fps=len(res) / steady, render_ms=med("render_seconds"), queue_ms=med("queue_seconds"),
+                readback_ms=med("readback_seconds"),
                 write_ms=med("write_seconds"), frame_bytes=size)
 
 
@@ -179,7 +181,8 @@ def main():
         modes = [("in process", 1)]
         if not args.device.startswith("cuda") and cores() > 1:
             modes.append(("default workers", cores()))
-        t = Table(["mode", "workers", "frames", "seconds", "frames/s", "steady f/s", "render ms", "readback ms",
+        t = Table(["mode", "workers", "frames", "seconds", "frames/s", "steady f/s", "render ms", "queue ms",
+                   "readback ms",
                    "write ms", "MB/frame"], title=f"sun_sweep {w}x{h}, {args.planes} planes, layers {out['layers']}"
                                       f"{' (half)' if args.half else ''}, {args.compression}: end to end")
         out["runs"] = []
@@ -187,7 +190,7 @@ def main():
             r = run(path, list(range(n)), opts, workers, tmp, mode.replace(" ", "_"))
             out["runs"].append(r)
             t.row(mode, workers, r["frames"], f"{r['seconds']:.2f}", f"{r['fps']:.2f}", f"{r['steady_fps']:.2f}",
-                  f"{r['render_ms']:.1f}",
+                  f"{r['render_ms']:.1f}", f"{r['queue_ms']:.1f}",
                   f"{r['readback_ms']:.1f}", f"{r['write_ms']:.1f}", f"{r['frame_bytes'] / 1e6:.1f}")
         if len(out["runs"]) > 1:
             a, b = out["runs"]

@@ -162,20 +162,28 @@ COMPRESSION_NAMES = {"none": "NO", "zip": "ZIP", "zips": "ZIPS", "piz": "PIZ", "
 
 def encode_channels(path: str, channels: dict, half) -> dict:
     """The channels as the EXR stores them; ``half``: True (colour layers as half floats: depth and
-    the cost counters stay float32), False, or the set of channel names to store as half. The
-    finite check comes after the cast: a value above half's 65504 is an error naming the channel."""
+    the cost counters stay float32), False, or the set of channel names to store as half. What is
+    checked is the stored values: NaN, Inf, or a value that rounds to Inf in half floats (above
+    65504) is an error naming the channel."""
     chans = {}
     for name, arr in channels.items():
         a = np.asarray(arr)
         small = name in half if isinstance(half, (set, frozenset, dict)) else (
             half and not name.startswith(("depth", "cost")))
+        dtype = np.float16 if small else np.float32
         with np.errstate(over="ignore"):  # (an overflow is found below, and named)
-            out = np.ascontiguousarray(a.astype(np.float16 if small else np.float32))
-        if not np.all(np.isfinite(out)):
-            if small and np.all(np.isfinite(a)):
-                raise FogvolError(f"channel {name} holds values up to {float(np.abs(a).max()):.3g}, beyond half "
-                                  f"floats' {HALF_MAX:g}: write it as float", file=path)
+            out = np.ascontiguousarray(a.astype(dtype, copy=False))
+        # the cast is monotonic and min/max carry a NaN: the source's extremes, cast, tell whether
+        # any stored value is NaN or infinite, for a fraction of a per-element check of the output
+        lo, hi = (a.min(), a.max()) if a.size else (0.0, 0.0)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
             raise FogvolError(f"refusing to write non-finite values in channel {name}", file=path)
+        with np.errstate(over="ignore"):
+            stored = (dtype(lo), dtype(hi))
+        if not (np.isfinite(stored[0]) and np.isfinite(stored[1])):
+            limit = f"half floats' {HALF_MAX:g}" if small else "float32's range"
+            raise FogvolError(f"channel {name} holds values up to {float(max(-lo, hi)):.3g}, beyond {limit}: "
+                              f"{'write it as float' if small else 'it cannot be stored'}", file=path)
         chans[name] = out
     return chans
 

@@ -102,7 +102,8 @@ class FrameResult:
     planes: int
     worker: str = ""
     skipped: bool = False
-    render_seconds: float = 0.0
+    render_seconds: float = 0.0  # the render call (on a GPU: its host work; the kernels run behind it)
+    queue_seconds: float = 0.0  # waiting for a free writer slot (the writers are behind)
     readback_seconds: float = 0.0  # waiting for the layers' copy to the host (a writer thread's)
     write_seconds: float = 0.0  # encoding and writing the files
     exposure: float | None = None  # the preview's exposure

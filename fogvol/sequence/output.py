@@ -144,9 +144,14 @@ class Writers:
 
 
 def default_writers() -> int:
+    """Writer threads behind a GPU: one per core but the render loop's, at most 12. Encoding
+    (NumPy's casts, OpenEXR's compression) releases the GIL, so the threads run in parallel: a
+    1080p frame's ZIP takes a third of a second on one core, and a GPU renders a frame in a few
+    milliseconds. Each slot holds one frame's layers in pinned memory (about 100 MB for every
+    layer of a 1080p frame in float32), so 12 bounds what the queue holds to about 1.4 GB."""
     try:
         n = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         n = os.cpu_count() or 1
-    return max(1, min(8, n))
+    return max(1, min(12, n - 1))
 

@@ -199,18 +199,21 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
         plan.exposure = r.exposure
         done(r)
     gpu = opts.device.startswith("cuda")
-    writers = Writers(default_writers() if gpu else 1, depth=4 if gpu else 2)
-    readback = Readback(opts.device, 4 if gpu else 2)
+    n_writers = default_writers() if gpu else 1
+    depth = n_writers + 2  # every writer busy and the next frames' copies queued behind them
+    writers = Writers(n_writers, depth)
+    readback = Readback(opts.device, depth)
     fields = needed_fields(opts)
     try:
         for n, path in todo:
             t0 = time.perf_counter()
             result = _render(scene_path, n, opts, to_host=False)
+            t1 = time.perf_counter()
             slot = writers.slot()
             wait = readback.start(result, slot, fields)
             header = _header(scene_path, n, result, plan.key(n), plan.exposure)
             writers.submit(slot, _finish, n, path, wait, opts, header, plan.exposure, t0,
-                           time.perf_counter() - t0, result.planes)
+                           (t1 - t0, time.perf_counter() - t1), result.planes)
             for r in writers.done():
                 done(r)
         writers.close()
@@ -221,7 +224,7 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
         raise
 
 
-def _finish(n, path, wait, opts, header, exposure, t0, render_seconds, planes) -> FrameResult:
+def _finish(n, path, wait, opts, header, exposure, t0, host_seconds, planes) -> FrameResult:
     t1 = time.perf_counter()
     host = wait()
     t2 = time.perf_counter()
@@ -229,5 +232,6 @@ def _finish(n, path, wait, opts, header, exposure, t0, render_seconds, planes) -
     write_frame(path, host, opts, header, preview, exposure, threads=1)
     now = time.perf_counter()
     return FrameResult(frame=n, path=path, seconds=now - t0, fragments=int(round(float(host["shaded"].sum()))),
-                       planes=planes, worker=f"pid {os.getpid()}", render_seconds=render_seconds,
+                       planes=planes, worker=f"pid {os.getpid()}", render_seconds=host_seconds[0],
+                       queue_seconds=host_seconds[1],
                        readback_seconds=t2 - t1, write_seconds=now - t2, exposure=exposure)

@@ -1,0 +1,114 @@
+"""Where a moving-light frame's time goes on a device: dusty_room with its sun shifted a
+millimetre a frame, against repeats of one frame.
+
+    python bench/moving_profile.py [--device cuda:0] [--resolution 1920x1080] [--planes 256]
+                                   [--frames 40] [--profile PATH]
+
+Prints the medians of a moving frame (the render call's host time, and the time until the
+device is idle) and of a static one, the pieces a moving frame adds timed alone (its shadow map,
+its planes' placement), and the functions a profiler finds most time in over the moving frames
+(host time: a wait for the device shows as time in a synchronizing call).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import statistics
+import time
+
+import numpy as np
+from _common import Table, scene_path
+
+import fogvol as fv
+from fogvol.render import Renderer
+
+
+def shifted(sc, i: int):
+    sun = sc.lights[0]
+    return sc.replace(lights=[sun.replace(position=tuple(np.add(sun.position, (0.001 * i, 0.0, 0.0))))]
+                      + list(sc.lights[1:]))
+
+
+def timed(fn, sync, n: int) -> tuple:
+    host, idle = [], []
+    for i in range(n):
+        t = time.perf_counter()
+        fn(i)
+        host.append(time.perf_counter() - t)
+        sync()
+        idle.append(time.perf_counter() - t)
+    return statistics.median(host) * 1e3, statistics.median(idle) * 1e3
+
+
+def main():
+    import warp as wp
+
+    from fogvol.shadow import build_shadow_map
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--resolution", default="1920x1080")
+    ap.add_argument("--planes", type=int, default=256)
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--profile", help="write the full profile (pstats text) here")
+    args = ap.parse_args()
+    w, h = (int(x) for x in args.resolution.split("x"))
+    sc = fv.load_scene(scene_path("dusty_room"))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(w, h)))
+    R = Renderer(sc, device=args.device)
+    dev = R.device
+    sync = lambda: wp.synchronize_device(dev)  # noqa: E731
+    step = [0]
+
+    def moving(_i):
+        step[0] += 1
+        R.set_scene(shifted(sc, step[0]))
+        R.render(planes=args.planes, to_host=False)
+
+    def static(_i):
+        R.render(planes=args.planes, to_host=False)
+
+    for _ in range(3):
+        moving(0)
+    sync()
+    tab = Table(["frame", "host ms", "until idle ms"], title=f"dusty_room {w}x{h} / {args.planes} planes on "
+                                                           f"{dev.name if dev.is_cuda else dev.alias}")
+    mv = timed(moving, sync, args.frames)
+    R.set_scene(sc)
+    static(0)
+    sync()
+    st = timed(static, sync, args.frames)
+    tab.row("moving", f"{mv[0]:.2f}", f"{mv[1]:.2f}")
+    tab.row("static", f"{st[0]:.2f}", f"{st[1]:.2f}")
+
+    light = sc.lights[0]
+    parts = Table(["piece alone", "ms (until idle)"], title="what a moving frame adds, each timed alone")
+    sm = lambda i: build_shadow_map(shifted(sc, i).lights[0], R.mesh, dev, bands=R.bands)  # noqa: E731
+    parts.row(f"shadow map {light.shadow.resolution}^2", f"{timed(sm, sync, 10)[1]:.2f}")
+    bounds = lambda i: build_shadow_map(shifted(sc, i).lights[0], R.mesh, dev, bands=R.bands).bounds(1)  # noqa: E731
+    parts.row("shadow map and its bounds", f"{timed(bounds, sync, 10)[1]:.2f}")
+
+    prof = cProfile.Profile()
+    prof.enable()
+    for i in range(args.frames):
+        moving(i)
+    sync()
+    prof.disable()
+    s = io.StringIO()
+    st = pstats.Stats(prof, stream=s)
+    st.sort_stats("tottime").print_stats(25)
+    st.sort_stats("cumulative").print_stats(40)
+    text = s.getvalue()
+    print(f"profile of {args.frames} moving frames")
+    print(text)
+    if args.profile:
+        with open(args.profile, "w") as fh:
+            fh.write(text)
+    R.close()
+
+
+if __name__ == "__main__":
+    main()
