@@ -92,19 +92,36 @@ def chunk_rows(est: np.ndarray, width: int, target: int | None = None, forced: i
         n = np.full(len(est), int(forced))
         per = np.maximum(-(-est // n), 1)
     else:
-        n = per = None
-        for P in range(options.min_chunk_planes, top):
-            k = np.clip(-(-est // P), 1, options.max_chunks)
-            if width * int(k.sum()) <= target:
-                n, per = k, np.full(len(est), P)
-                break
-        if n is None or n.max() <= 1:
+        P = _least_planes(est, width, target, options.min_chunk_planes, top, options.max_chunks)
+        if P is None:
+            return None
+        n, per = np.clip(-(-est // P), 1, options.max_chunks), np.full(len(est), P)
+        if n.max() <= 1:
             return None
     y = np.repeat(np.arange(len(est)), n)
     c = np.concatenate([np.arange(k) for k in n])
     table = np.stack([y, c, n[y], per[y]], axis=1).astype(np.int32)
     last = table[:, 1] == table[:, 2] - 1
     return Chunks(table=np.concatenate([table[~last], table[last]]), per_row=n.astype(np.int32))
+
+
+def _least_planes(est: np.ndarray, width: int, target: int, lo: int, top: int, max_chunks: int) -> int | None:
+    """The least P in [lo, top) for which the rows' chunks (ceil(est / P), clipped to 1 ..
+    max_chunks) times ``width`` stay within ``target`` threads, or None. The count never grows
+    with P, so a bisection finds it: a light's set-up runs every frame its light moves."""
+    def fits(P):
+        return width * int(np.clip(-(-est // P), 1, max_chunks).sum()) <= target
+
+    if lo >= top or not fits(top - 1):
+        return None
+    a, b = lo, top - 1  # fits(b); the answer lies in [a, b]
+    while a < b:
+        m = (a + b) // 2
+        if fits(m):
+            b = m
+        else:
+            a = m + 1
+    return a
 
 
 def planes_in(bounds: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -59,6 +59,27 @@ def test_chunk_rows_by_hand():
     assert c.per_row.tolist() == [3, 3, 3] and c.table[:, 3].tolist() == [1, 1, 2, 2, 4, 4, 1, 2, 4]
 
 
+def test_chunk_rows_takes_the_least_planes_that_fit():
+    """The chunk size is the least P >= min_chunk_planes whose launch fits the target, checked
+    against every P in turn (the rule the bisection must keep) over random rows."""
+    rng = np.random.default_rng(5)
+    opts = RenderOptions(min_chunk_planes=4, max_chunks=16)
+    for _ in range(200):
+        est = rng.integers(0, 300, rng.integers(1, 40))
+        width, target = int(rng.integers(1, 50)), int(rng.integers(10, 20000))
+        want = None
+        for P in range(4, int(est.max())):
+            k = np.clip(-(-est // P), 1, 16)
+            if width * int(k.sum()) <= target:
+                want = (k, P)
+                break
+        got = chunk_rows(est, width, target=target, options=opts)
+        if want is None or want[0].max() <= 1:
+            assert got is None
+        else:
+            assert got.per_row.tolist() == want[0].tolist() and set(got.table[:, 3].tolist()) == {want[1]}
+
+
 def test_row_bounds_hold_every_pixels_planes():
     """The chunks' per-row plane bound (launch.planes_in over the rows' clipped ray spans) is at
     least the planes the kernel shades at every pixel of the row (its own counters), and close to

@@ -153,5 +153,5 @@ def default_writers() -> int:
         n = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         n = os.cpu_count() or 1
-    return max(1, min(12, n - 1))
+    return max(1, min(15, n - 1))
 
