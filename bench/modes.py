@@ -3,10 +3,13 @@ frame 239) at 640x360 / 128 planes, plain and with fog_scale 0.5 and 0.25, aa 2,
 with aa 2, 4 shadow samples, and 4 shadow samples at half the planes, on this machine's CPU (or
 --device).
 
-    python bench/modes.py [--device cpu] [--planes 128] [--repeats 3] [--scenes dusty_room,...]
+    python bench/modes.py [--device cpu] [--resolution 640x360] [--planes 128] [--repeats 3]
+                          [--scenes dusty_room,...]
 
 Frame time: the median of ``repeats`` frames after a warm-up, the modes taken in turns, each by
-a Renderer of its own (as a sequence renders one mode throughout). Error:
+a Renderer of its own (as a sequence renders one mode throughout), with the layers left on the
+device (to_host=False, the frame finished: on a GPU the copy to the host would be most of a
+640x360 frame's time). Error:
 the fog's relative RMSE (per pixel / after a 4x4 box filter) against the plain frame at 4x the
 planes; for aa it is the resolved image against the point-sampled one, so it measures what the
 anti-aliasing changes, not an error.
@@ -44,14 +47,17 @@ def load(name: str):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--resolution", default="640x360")
     ap.add_argument("--planes", type=int, default=128)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenes", default=",".join(SCENES + ["sun_sweep"]), help="comma-separated scene names")
     args = ap.parse_args()
+    res = tuple(int(x) for x in args.resolution.split("x"))
     tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 28, 8, 8, 18],
-                title=f"640x360 / {args.planes} planes on {args.device}")
+                title=f"{args.resolution} / {args.planes} planes on {args.device}")
     for name in args.scenes.split(","):
         sc = load(name)
+        sc = sc.replace(camera=sc.camera.replace(resolution=res))
         Rs = {m: Renderer(sc, device=args.device) for m in MODES}
         truth = Rs["plain"].render(planes=4 * args.planes).fog
         times = {m: [] for m in MODES}
@@ -61,13 +67,13 @@ def main():
         for _ in range(args.repeats):
             for m, kw in MODES.items():
                 t = time.perf_counter()
-                Rs[m].render(**settings(kw, args.planes))
+                Rs[m].render(**settings(kw, args.planes), to_host=False)
                 times[m].append(time.perf_counter() - t)
         base = statistics.median(times["plain"])
         for m in MODES:
             t = statistics.median(times[m])
             e, e4 = relative_rmse(fogs[m], truth), relative_rmse(box4(fogs[m]), box4(truth))
-            tab.row(name, m, f"{t * 1e3:.0f}", f"{t / base:.2f}", f"{100 * e:.2f} / {100 * e4:.2f}")
+            tab.row(name, m, f"{t * 1e3:.3g}", f"{t / base:.2f}", f"{100 * e:.2f} / {100 * e4:.2f}")
         for R in Rs.values():
             R.close()
 
