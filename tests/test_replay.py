@@ -185,3 +185,29 @@ def test_aa_frames_replayed_equal_the_direct_paths():
         for layer in ("beauty", "fog", "surface", "depth"):
             assert np.array_equal(getattr(got, layer), getattr(want, layer)), (f, layer)
         assert np.isfinite(got.beauty).all()
+
+
+@pytest.mark.parametrize("mode", [dict(aa=2), dict(fog_scale=0.5), dict(fog_scale=0.5, aa=2)])
+def test_split_frame_sees_a_scene_changed_in_place(mode):
+    """A split frame (aa, fog_scale) keeps its parts' scenes while the scene stays, but not past a
+    change in place: a light's intensity, the camera's field of view, the medium's density, a
+    mesh's albedo. Each shows in the very next frame, as a fresh Renderer renders it."""
+    sc = small(fv.load_scene(scene_path("dusty_room")), 48, 27)
+    R = Renderer(sc, threads=1)
+
+    def check():
+        got = R.render(planes=24, **mode)
+        want = Renderer(sc, threads=1).render(planes=24, **mode)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.depth, want.depth)
+        return got.beauty
+
+    first = check()
+    assert np.array_equal(check(), first)  # repeated: the kept parts give the same frame
+    changes = [lambda: setattr(sc.lights[0], "intensity", 0.5 * sc.lights[0].intensity),
+               lambda: setattr(sc.camera, "fov", 0.8 * sc.camera.fov),
+               lambda: setattr(sc.medium, "sigma_s", 2.0 * sc.medium.sigma_s),
+               lambda: setattr(sc.meshes[0], "albedo", (0.1, 0.9, 0.1))]
+    for change in changes:
+        before = check()
+        change()
+        assert not np.array_equal(check(), before)

@@ -78,11 +78,12 @@ class Renderer:
         self._last_setups: list = []
         self._compile_seconds = 0.0
         self.counters = RendererCounters()
-        self._split = SplitFrames(self._split_renderer)  # the Renderers of split frames (aa, fog_scale)
+        self._split = SplitFrames(self._split_renderer, self._scene_key)  # the Renderers of split frames (aa, fog_scale)
         # False: no composite where no chunked light needs one (its beauty layer is left
         # unwritten): a split frame's surfaces and samples renders, whose beauty combine or
         # resolve makes
         self._composites = True
+        self._part = False  # a split frame's part: its owner waits for the device, once per frame
         # a Guide: this Renderer's frames are the samples of an aa frame, lit where the guide
         # asks (fogvol.render.multisample); set by a split frame for its samples render
         self.multisample: Guide | None = None
@@ -93,6 +94,12 @@ class Renderer:
     @staticmethod
     def _geometry_key(scene: Scene):
         return tuple((m.file, id(m.vertices), id(m.mesh), m.to_world.tobytes(), m.albedo) for m in scene.meshes)
+
+    def _scene_key(self, scene: Scene) -> tuple:
+        """What a frame of ``scene`` is made from (see fogvol.render.keys): equal while nothing
+        changed, in place or not."""
+        return (self.keys(scene.camera), self.keys(scene.render), self.keys(scene.medium),
+                tuple(map(self.keys, scene.lights)), self._geometry_key(scene))
 
     def _build_meshes(self, scene: Scene):
         v, f, alb = scene.geometry()
@@ -574,6 +581,7 @@ class Renderer:
         r = Renderer(scene, device=self.device.alias, threads=self.threads, reuse_shadow_maps=self.reuse_shadow_maps,
                      options=self.options)
         r._composites = composites
+        r._part = True
         return r
 
     def _frame_buffers(self, W: int, H: int) -> FrameBuffers:
@@ -593,7 +601,8 @@ class Renderer:
             keep = kept if isinstance(kept, tuple) else (kept,) * len(layers)
             arrays = [a.numpy().copy() if k and self.device.is_cpu else a.numpy() for a, k in zip(layers, keep)]
         else:
-            wp.synchronize_device(self.device)
+            if not self._part:
+                wp.synchronize_device(self.device)
             arrays = list(layers)
         seconds = time.perf_counter() - t0 - self._compile_seconds
         return RenderResult(*arrays, seconds=seconds, planes=fs.planes, precision=fs.precision, lights=light_stats)

@@ -23,11 +23,15 @@ from .setup import FrameSettings
 
 class SplitFrames:
     """The Renderers of a scene's split frames, kept between frames. ``make_renderer(scene,
-    composites)`` makes one (fogvol.render.Renderer, with the owner's device and options)."""
+    composites)`` makes one (fogvol.render.Renderer, with the owner's device and options);
+    ``scene_key(scene)``: a key that is the same while nothing the frame is made from changes (in
+    place or not)."""
 
-    def __init__(self, make_renderer):
+    def __init__(self, make_renderer, scene_key):
         self._make = make_renderer
+        self._scene_key = scene_key
         self.renderers: dict = {}  # by part: "lit", "surface", "fog", "samples"
+        self._last = None  # (the scene's key, fog_scale, aa, the parts' scenes)
 
     def close(self):
         for r in self.renderers.values():
@@ -47,17 +51,7 @@ class SplitFrames:
 
     def render(self, scene, fs: FrameSettings, device, bands) -> tuple:
         """(SplitLayers on ``device``, the fog render's LightStats) of one frame of ``scene``."""
-        if fs.fog_scale == 1.0:
-            parts = {"lit": scene.replace(render=plain_settings(scene))}
-        else:
-            parts = {"fog": fog_scene(scene, fs.fog_scale), "surface": surfaces_scene(scene)}
-        if fs.aa > 1:
-            try:
-                parts["samples"] = surfaces_scene(scene, fs.aa)
-            except FieldError as e:  # the samples' resolution is past the limits
-                W, H = scene.camera.resolution
-                raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
-                                  value=fs.aa) from None
+        parts = self._parts(scene, fs)
         # all moved to this frame first: a Renderer whose meshes changed drops the shared
         # shadow maps, which the first render then makes once for all
         renderers = {part: self._renderer(part, s) for part, s in parts.items()}
@@ -74,6 +68,26 @@ class SplitFrames:
             frame = resolve(r.multisampled, frame, lit, r.view(), scene, device, bands, fog_lo=made.fog,
                             depth_lo=made.depth)
         return frame, made.lights
+
+    def _parts(self, scene, fs: FrameSettings) -> dict:
+        """The parts' scenes (by part), the last frame's while the scene and settings stay: a
+        repeated frame's host time is then its launches' (on a GPU, most of a split frame's)."""
+        key = (self._scene_key(scene), fs.fog_scale, fs.aa)
+        if self._last is not None and self._last[:3] == key:
+            return self._last[3]
+        if fs.fog_scale == 1.0:
+            parts = {"lit": scene.replace(render=plain_settings(scene))}
+        else:
+            parts = {"fog": fog_scene(scene, fs.fog_scale), "surface": surfaces_scene(scene)}
+        if fs.aa > 1:
+            try:
+                parts["samples"] = surfaces_scene(scene, fs.aa)
+            except FieldError as e:  # the samples' resolution is past the limits
+                W, H = scene.camera.resolution
+                raise FogvolError(f"{W}x{H} pixels x {fs.aa}x{fs.aa} samples: {e.reason}", field="aa",
+                                  value=fs.aa) from None
+        self._last = (*key, parts)
+        return parts
 
     @staticmethod
     def _settings(fs: FrameSettings, stats: bool) -> dict:
