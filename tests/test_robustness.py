@@ -100,6 +100,29 @@ def test_half_never_writes_inf(tmp_path, capsys):
     assert rc == 0 and all(np.all(np.isfinite(v)) for v in fv.read_exr(str(tmp_path / "out.exr")).values())
 
 
+def test_stored_values_are_checked_at_half_floats_rounding_edge(tmp_path):
+    """The check of what an EXR stores, by hand: 65519 rounds to half's 65504, 65520 rounds to
+    Inf (an error naming the channel), a NaN or an Inf anywhere is refused, and a float64 value
+    past float32's range is refused for a float channel. Each file written reads back finite."""
+    from fogvol.errors import FogvolError
+    from fogvol.io import write_exr
+
+    path = str(tmp_path / "edge.exr")
+    for value, half, message in ((65519.0, True, None), (-65519.0, True, None), (65520.0, True, "beyond half"),
+                                 (-65520.0, True, "beyond half"), (1e5, False, None), (np.nan, False, "non-finite"),
+                                 (-np.inf, True, "non-finite"), (1e300, False, "float32's range")):
+        a = np.ones((5, 7), np.float64)
+        a[3, 4] = value
+        if message is None:
+            write_exr(path, {"R": a}, half=half)
+            back = fv.read_exr(path)["R"]
+            assert np.all(np.isfinite(back)) and back[3, 4] == np.float32(np.float16(value) if half else value)
+        else:
+            with pytest.raises(FogvolError, match=message) as e:
+                write_exr(path, {"R": a}, half=half)
+            assert "channel R" in str(e.value)
+
+
 def test_a_huge_cookie_is_refused_before_it_is_decoded(tmp_path, capsys):
     Image.new("L", (12000, 12000)).save(tmp_path / "big.png")  # ~140 KB on disk, 432 MB decoded as RGB
     err = assert_error(tmp_path, capsys, BASE + 'cookie = "big.png"\n', "light[0].cookie", "12000x12000")

@@ -144,11 +144,11 @@ class Writers:
 
 
 def default_writers() -> int:
-    """Writer threads behind a GPU: one per core but the render loop's, at most 12. Encoding
+    """Writer threads behind a GPU: one per core but the render loop's, at most 15. Encoding
     (NumPy's casts, OpenEXR's compression) releases the GIL, so the threads run in parallel: a
-    1080p frame's ZIP takes a third of a second on one core, and a GPU renders a frame in a few
-    milliseconds. Each slot holds one frame's layers in pinned memory (about 100 MB for every
-    layer of a 1080p frame in float32), so 12 bounds what the queue holds to about 1.4 GB."""
+    1080p frame takes 0.2-0.7 s of one core to ZIP, and a GPU renders it in a few milliseconds.
+    Each of the writers + 2 slots holds one frame's layers in pinned memory (about 100 MB for
+    every layer of a 1080p frame in float32), so 15 bounds what the queue holds to about 1.7 GB."""
     try:
         n = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux

@@ -212,8 +212,8 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
             slot = writers.slot()
             wait = readback.start(result, slot, fields)
             header = _header(scene_path, n, result, plan.key(n), plan.exposure)
-            writers.submit(slot, _finish, n, path, wait, opts, header, plan.exposure, t0,
-                           (t1 - t0, time.perf_counter() - t1), result.planes)
+            writers.submit(slot, _finish, n, path, wait, opts, header, plan.exposure, t0, t1 - t0,
+                           time.perf_counter() - t1, result.planes)
             for r in writers.done():
                 done(r)
         writers.close()
@@ -224,7 +224,7 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
         raise
 
 
-def _finish(n, path, wait, opts, header, exposure, t0, host_seconds, planes) -> FrameResult:
+def _finish(n, path, wait, opts, header, exposure, t0, render_seconds, queue_seconds, planes) -> FrameResult:
     t1 = time.perf_counter()
     host = wait()
     t2 = time.perf_counter()
@@ -232,6 +232,6 @@ def _finish(n, path, wait, opts, header, exposure, t0, host_seconds, planes) -> 
     write_frame(path, host, opts, header, preview, exposure, threads=1)
     now = time.perf_counter()
     return FrameResult(frame=n, path=path, seconds=now - t0, fragments=int(round(float(host["shaded"].sum()))),
-                       planes=planes, worker=f"pid {os.getpid()}", render_seconds=host_seconds[0],
-                       queue_seconds=host_seconds[1],
+                       planes=planes, worker=f"pid {os.getpid()}", render_seconds=render_seconds,
+                       queue_seconds=queue_seconds,
                        readback_seconds=t2 - t1, write_seconds=now - t2, exposure=exposure)
