@@ -5,9 +5,10 @@ millimetre a frame, against repeats of one frame.
                                    [--frames 40] [--profile PATH]
 
 Prints the medians of a moving frame (the render call's host time, and the time until the
-device is idle) and of a static one, the pieces a moving frame adds timed alone (its shadow map,
-its planes' placement), and the functions a profiler finds most time in over the moving frames
-(host time: a wait for the device shows as time in a synchronizing call).
+device is idle) and of a static one; the pieces a moving frame adds, timed alone (its shadow
+map, with and without its bounds); on a GPU, whether a set-up's small upload waits for the
+kernels queued before it; and the functions a profiler finds most time in over the moving
+frames (host time: a wait for the device shows as time in a synchronizing call).
 """
 
 from __future__ import annotations
@@ -90,6 +91,27 @@ def main():
     parts.row(f"shadow map {light.shadow.resolution}^2", f"{timed(sm, sync, 10)[1]:.2f}")
     bounds = lambda i: build_shadow_map(shifted(sc, i).lights[0], R.mesh, dev, bands=R.bands).bounds(1)  # noqa: E731
     parts.row("shadow map and its bounds", f"{timed(bounds, sync, 10)[1]:.2f}")
+
+    if dev.is_cuda:  # does a small upload wait for the kernels queued before it?
+        up = Table(["1 KB upload", "host ms (median of 10)"], title="a set-up's small upload, device idle or busy")
+        small = np.zeros(256, np.float32)
+        pinned = wp.array(small, device="cpu", pinned=True)
+        dst = wp.empty(256, dtype=float, device=dev)
+        for label, busy, how in (("pageable, device idle", False, "array"), ("pageable, behind a shadow map", True,
+                                 "array"), ("pinned, behind a shadow map", True, "pinned")):
+            ts = []
+            for i in range(10):
+                sync()
+                if busy:
+                    build_shadow_map(shifted(sc, 500 + i).lights[0], R.mesh, dev, bands=R.bands)
+                t = time.perf_counter()
+                if how == "array":
+                    wp.array(small, dtype=float, device=dev)
+                else:
+                    wp.copy(dst, pinned)
+                ts.append(time.perf_counter() - t)
+            up.row(label, f"{statistics.median(ts) * 1e3:.3f}")
+        sync()
 
     prof = cProfile.Profile()
     prof.enable()
