@@ -4,10 +4,12 @@ transmittance to their front, so only the order of the additions differs."""
 
 import numpy as np
 import pytest
+import warp as wp
 
 import fogvol as fv
 from fogvol import Renderer, RenderOptions
 from fogvol.launch import chunk_rows
+from fogvol.render.device import View, image_plane, light_interval
 from conftest import DEFAULT_SCENES, scene_path, small
 
 
@@ -137,3 +139,49 @@ def test_two_equal_chunked_lights_both_count(replay):
     assert np.abs(got.fog - want.fog).max() <= 2e-6 * want.fog.max()
     assert np.abs(got.fog - 2.0 * one.fog).max() <= 1e-5 * want.fog.max()
     assert one.fog.max() > 0.0
+
+
+@wp.kernel
+def _extent_per_pixel(view: View, depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int,
+                      clips: wp.array(dtype=wp.vec4), at: int, rows: int, out: wp.array(dtype=float)):
+    # the depth range one atomic per pixel: the plain form the per-span kernels must equal
+    j, i = wp.tid()
+    px = i + x0
+    py = j + y0
+    s = depth[py, px]
+    wp.atomic_max(out, slot, s)
+    sxy = image_plane(view, px, py)
+    iv = light_interval(wp.vec3(sxy[0], sxy[1], -1.0), view.near, view.far, clips[0], clips[1], clips[2], clips[3],
+                        clips[4], clips[5])
+    hi = wp.min(iv[1], s)
+    if iv[0] <= hi:
+        wp.atomic_min(out, at + j, iv[0])
+        wp.atomic_max(out, at + rows + j, hi)
+
+
+def test_depth_range_kernels_equal_the_per_pixel_reduction():
+    """The placement's depth range (the scissor's farthest surface and each row's clipped ray
+    span), reduced over runs of SPAN pixels in a thread, equals the per-pixel atomics exactly,
+    for scissors narrower than, equal to and wider than a run and not a multiple of it; and the
+    farthest surface equals NumPy's maximum of the depth buffer over the scissor."""
+    from fogvol import planes as PL
+    from fogvol.render.kernels import SPAN, rect_extent, rect_max
+
+    sc = small(fv.load_scene(scene_path("stage_spot")), 160, 90)
+    R = Renderer(sc, threads=1)
+    view, depth = R.view(), R.primary()[0]
+    clips = wp.array(PL.footprint(sc.lights[0], sc.camera).halfspaces.astype(np.float32), dtype=wp.vec4)
+    host = depth.numpy()
+    met = []
+    for x0, y0, x1, y1 in [(0, 0, 160, 90), (3, 5, 3 + SPAN, 40), (10, 7, 17, 9), (1, 2, 1 + 3 * SPAN + 5, 88)]:
+        rows = y1 - y0
+        init = np.concatenate([[0.0], np.full(rows, np.inf), np.full(rows, -np.inf)]).astype(np.float32)
+        want, got, got_max = (wp.array(init, dtype=float) for _ in range(3))
+        wp.launch(_extent_per_pixel, dim=(rows, x1 - x0), inputs=[view, depth, x0, y0, 0, clips, 1, rows, want])
+        spans = (rows, -(-(x1 - x0) // SPAN))
+        wp.launch(rect_extent, dim=spans, inputs=[view, depth, x0, y0, x1, 0, clips, 1, rows, got])
+        wp.launch(rect_max, dim=spans, inputs=[depth, x0, y0, x1, 0, got_max])
+        assert np.array_equal(got.numpy(), want.numpy())
+        assert got_max.numpy()[0] == max(0.0, host[y0:y1, x0:x1].max()) == got.numpy()[0]
+        met.append(np.isfinite(got.numpy()[1:]).sum())
+    assert met[0] > 100 and met[3] > 100  # most rows' rays meet the light: the spans are compared

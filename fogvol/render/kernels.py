@@ -88,29 +88,46 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
     beauty[py, px] = f + surf[py, px] + background_seen(view, px, py, depth[py, px], background, sigma_t)
 
 
-@wp.kernel(enable_backward=False, module="unique")
-def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int, out: wp.array(dtype=float)):
-    j, i = wp.tid()
-    wp.atomic_max(out, slot, depth[j + y0, i + x0])
+# The depth-range kernels: one thread per run of SPAN pixels of a row, reduced in the thread
+# and added with one atomic each. One atomic per pixel onto one address serializes in the GPU's
+# L2: at 1920x1080 that was most of a moving-light frame's wait for its placement read-back.
+SPAN = wp.constant(32)
 
 
 @wp.kernel(enable_backward=False, module="unique")
-def rect_extent(view: View, depth: wp.array2d(dtype=float), x0: int, y0: int, slot: int,
+def rect_max(depth: wp.array2d(dtype=float), x0: int, y0: int, x1: int, slot: int, out: wp.array(dtype=float)):
+    j, c = wp.tid()
+    py = j + y0
+    s = float(-1.0e30)
+    for px in range(x0 + c * SPAN, wp.min(x0 + (c + 1) * SPAN, x1)):
+        s = wp.max(s, depth[py, px])
+    wp.atomic_max(out, slot, s)
+
+
+@wp.kernel(enable_backward=False, module="unique")
+def rect_extent(view: View, depth: wp.array2d(dtype=float), x0: int, y0: int, x1: int, slot: int,
                 clips: wp.array(dtype=wp.vec4), at: int, rows: int, out: wp.array(dtype=float)):
     # rect_max, and per row of the scissor the view depths its pixels' planes can span: the
     # least near end out[at + row] and the greatest far end out[at + rows + row] of their rays
     # clipped to the light volume and to the surface (as the plane kernel clips them)
-    j, i = wp.tid()
-    px = i + x0
+    j, c = wp.tid()
     py = j + y0
-    s = depth[py, px]
-    wp.atomic_max(out, slot, s)
-    sxy = image_plane(view, px, py)
-    v = wp.vec3(sxy[0], sxy[1], -1.0)
     b = 6 * slot
-    iv = light_interval(v, view.near, view.far, clips[b], clips[b + 1], clips[b + 2], clips[b + 3], clips[b + 4],
-                        clips[b + 5])
-    hi = wp.min(iv[1], s)
-    if iv[0] <= hi:
-        wp.atomic_min(out, at + j, iv[0])
-        wp.atomic_max(out, at + rows + j, hi)
+    s_max = float(-1.0e30)
+    near = float(1.0e30)
+    far = float(-1.0e30)
+    for px in range(x0 + c * SPAN, wp.min(x0 + (c + 1) * SPAN, x1)):
+        s = depth[py, px]
+        s_max = wp.max(s_max, s)
+        sxy = image_plane(view, px, py)
+        v = wp.vec3(sxy[0], sxy[1], -1.0)
+        iv = light_interval(v, view.near, view.far, clips[b], clips[b + 1], clips[b + 2], clips[b + 3],
+                            clips[b + 4], clips[b + 5])
+        hi = wp.min(iv[1], s)
+        if iv[0] <= hi:
+            near = wp.min(near, iv[0])
+            far = wp.max(far, hi)
+    wp.atomic_max(out, slot, s_max)
+    if near <= far:
+        wp.atomic_min(out, at + j, near)
+        wp.atomic_max(out, at + rows + j, far)

@@ -15,7 +15,7 @@ from ..light import Uberlight
 from ..options import RenderOptions
 from ..uberlight import Features, LightParams, features_of, light_constants, to_params
 from .device import LightFrame, View
-from .kernels import rect_extent, rect_max
+from .kernels import SPAN, rect_extent, rect_max
 from .plane_kernel import plane_kernel
 from .values import light_frame
 
@@ -98,11 +98,12 @@ def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, pl
     for i, fp in enumerate(fps):
         if fp.visible:
             x0, y0, x1, y1 = fp.rect
+            dim = (y1 - y0, -(-(x1 - x0) // SPAN))
             if rows:
-                wp.launch(rect_extent, dim=(y1 - y0, x1 - x0), inputs=[view, depth, x0, y0, i, clips, at[i], y1 - y0,
-                                                                       ext], device=device)
+                wp.launch(rect_extent, dim=dim, inputs=[view, depth, x0, y0, x1, i, clips, at[i], y1 - y0, ext],
+                          device=device)
             else:
-                wp.launch(rect_max, dim=(y1 - y0, x1 - x0), inputs=[depth, x0, y0, i, ext], device=device)
+                wp.launch(rect_max, dim=dim, inputs=[depth, x0, y0, x1, i, ext], device=device)
     ext = ext.numpy()
     out = []
     for i, (light, fp) in enumerate(zip(lights, fps)):
