@@ -89,8 +89,8 @@ def composite(view: View, x0: int, y0: int, background: wp.vec3, sigma_t: float,
 
 
 # The depth-range kernels: one thread per run of SPAN pixels of a row, reduced in the thread
-# and added with one atomic each. One atomic per pixel onto one address serializes in the GPU's
-# L2: at 1920x1080 that was most of a moving-light frame's wait for its placement read-back.
+# and added with one atomic each. One atomic per pixel onto one address would serialize in a
+# GPU's L2, and a moving light's placement reads the result back inside its frame.
 SPAN = wp.constant(32)
 
 
