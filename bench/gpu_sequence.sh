@@ -1,5 +1,5 @@
 #!/bin/sh
-# Every GPU measurement of sequences and modes in one call (after ../shared/GPU.md's staging):
+# Every GPU measurement of sequences and modes in one call (after Warp's wheel is staged there, in two pieces over two calls):
 # where a moving-light frame's time goes; 240 frames of sun_sweep at 1920x1080 / 256 planes with
 # beauty, fog and depth as half floats, then every layer as float32 with ZIP and with ZSTD (each
 # bench/sequence.py run writes its JSON under $OUT); aa's adaptive multisampling on the GPU's

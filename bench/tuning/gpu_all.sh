@@ -1,5 +1,5 @@
 #!/bin/sh
-# A session's GPU measurements in one call on the GPU machine (after ../shared/GPU.md's staging):
+# A session's GPU measurements in one call on the GPU machine (after Warp's wheel is staged there, in two pieces over two calls):
 #   sh bench/tuning/gpu_all.sh tune [BASE]   launch settings (gpu_tune.py) here, and the default one of the
 #                                     tree BASE (a `git archive` of an earlier commit), side by side
 #   sh bench/tuning/gpu_all.sh perf          perf.py's tables, then its sweep
