@@ -211,3 +211,23 @@ def test_split_frame_sees_a_scene_changed_in_place(mode):
         before = check()
         change()
         assert not np.array_equal(check(), before)
+
+
+@pytest.mark.parametrize("replay", [False, True])
+def test_a_light_moving_for_hundreds_of_frames_beside_one_that_stays(replay):
+    """A moving light adds a set-up a frame while the other light keeps its own; past the kept
+    set-ups' limit (256) the store is emptied, and the light that stays is set up again rather
+    than looked up after the store was cleared. The last frame equals a fresh Renderer's."""
+    import dataclasses
+
+    sc = small(fv.load_scene(scene_path("dusty_room")), 8, 6)
+    sun = sc.lights[0]
+    sun = sun.replace(shadow=dataclasses.replace(sun.shadow, resolution=8))
+    R = Renderer(sc, threads=1, options=RenderOptions(replay=replay, graphs=False))
+    for i in range(300):
+        moved = sc.replace(lights=[sun.replace(position=tuple(np.add(sun.position, (1e-4 * i, 0.0, 0.0))))]
+                           + list(sc.lights[1:]))
+        R.set_scene(moved)
+        got = R.render(planes=8)
+    want = Renderer(moved, threads=1).render(planes=8)
+    assert np.array_equal(got.beauty, want.beauty)

@@ -258,7 +258,7 @@ class Renderer:
         and settings stay the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
         full_keys = [(lk, keys.camera, keys.medium, self._geometry, fs) for lk in keys.lights]
-        if not self.reuse_shadow_maps:  # nothing carries over between frames
+        if not self.reuse_shadow_maps or len(self._setup_cache) > 256:  # (a moving light adds one a frame)
             self._setup_cache.clear()
         missing = [i for i, k in enumerate(full_keys) if k not in self._setup_cache]
         if missing:
@@ -267,8 +267,6 @@ class Renderer:
             split = splits_planes(self.options, self.device)
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device, rows=split)
-            if len(self._setup_cache) > 256:
-                self._setup_cache.clear()
             ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
                                has_mesh=self.has_mesh, split_planes=split, bands=self.bands, uploads=self._uploads,
                                unused=self._unused)
