@@ -44,6 +44,52 @@ def timed(fn, sync, n: int) -> tuple:
     return statistics.median(host) * 1e3, statistics.median(idle) * 1e3
 
 
+# the host stages of a moving frame, timed by wrapping the functions that make them
+STAGES = (("fogvol.render.renderer", None, "place_lights"), ("fogvol.render.renderer", None, "make_setup"),
+          ("fogvol.render.setup.PL", None, "footprint"), ("fogvol.render.setup", None, "light_frame"),
+          ("fogvol.render.setup", None, "to_params"), ("fogvol.render.setup", None, "chunks_for"),
+          ("fogvol.render.setup", None, "planes_in"), ("fogvol.render.renderer", "Renderer", "_shadow_map"),
+          ("fogvol.render.renderer", "Renderer", "_record_lights"), ("fogvol.render.renderer", None, "run_ops"),
+          ("fogvol.render.renderer", "Renderer", "_result"), ("fogvol.render.renderer", "Renderer", "set_scene"))
+
+
+def stage_times(frame, n: int) -> dict:
+    """Median host ms per frame of each stage over ``n`` calls of ``frame(i)`` (a stage's wait for
+    the device shows as its time: place_lights's depth read-back, _result's wait)."""
+    import importlib
+
+    spent: dict = {}
+    undo = []
+    for mod_name, cls, name in STAGES:
+        path = mod_name.split(".")
+        owner = importlib.import_module(".".join(path[:3]))
+        for attr in path[3:]:
+            owner = getattr(owner, attr)
+        if cls is not None:
+            owner = getattr(owner, cls)
+        f = getattr(owner, name)
+
+        def timed_call(*a, _f=f, _name=name, **k):
+            t = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                spent[_name][-1] += time.perf_counter() - t
+
+        spent[name] = []
+        undo.append((owner, name, f))
+        setattr(owner, name, timed_call)
+    try:
+        for i in range(n):
+            for v in spent.values():
+                v.append(0.0)
+            frame(i)
+    finally:
+        for owner, name, f in undo:
+            setattr(owner, name, f)
+    return {k: statistics.median(v) * 1e3 for k, v in spent.items()}
+
+
 def main():
     import warp as wp
 
@@ -112,6 +158,20 @@ def main():
                 ts.append(time.perf_counter() - t)
             up.row(label, f"{statistics.median(ts) * 1e3:.3f}")
         sync()
+
+    stages = Table(["stage", "host ms (median)"], title="a moving frame's host time by stage (nested: "
+                   "footprint and planes_in are in place_lights; light_frame, to_params and chunks_for in make_setup)")
+    frame_ms = []
+
+    def whole(i):
+        t = time.perf_counter()
+        moving(i)
+        sync()
+        frame_ms.append(time.perf_counter() - t)
+
+    for name, ms in stage_times(whole, args.frames).items():
+        stages.row(name, f"{ms:.3f}")
+    stages.row("the frame (until idle)", f"{statistics.median(frame_ms) * 1e3:.3f}")
 
     prof = cProfile.Profile()
     prof.enable()

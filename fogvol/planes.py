@@ -58,19 +58,25 @@ _TRIPLES: dict = {}
 
 
 def polyhedron_vertices(h: np.ndarray) -> np.ndarray:
-    """Vertices of the bounded convex polyhedron {p: h . (p, 1) <= 0} (rows of h normalised)."""
+    """Vertices of the bounded convex polyhedron {p: h . (p, 1) <= 0} (rows of h normalised).
+
+    Each triple of planes n . p = -d meets at p = -(d_i n_j x n_k + d_j n_k x n_i + d_k n_i x n_j)
+    / (n_i . n_j x n_k) (Cramer's rule, from the pairs' cross products): a moving light's
+    footprint is made every frame, and 220 small solves cost more than the frame's launches."""
     n = len(h)
     if n not in _TRIPLES:
-        _TRIPLES[n] = np.array(list(itertools.combinations(range(n), 3)))
-    idx = _TRIPLES[n]
-    a = h[idx, :3]  # (T, 3, 3): every triple of planes
-    rhs = -h[idx, 3]
-    ok = np.abs(np.linalg.det(a)) > 1e-12
+        _TRIPLES[n] = np.array(list(itertools.combinations(range(n), 3))).T
+    i, j, k = _TRIPLES[n]
+    nrm, d = h[:, :3], h[:, 3]
+    cross = np.cross(nrm[:, None, :], nrm[None, :, :])  # (n, n, 3): n_a x n_b
+    det = np.einsum("tc,tc->t", nrm[i], cross[j, k])
+    ok = np.abs(det) > 1e-12
     if not np.any(ok):
         return np.zeros((0, 3))
-    p = np.linalg.solve(a[ok], rhs[ok][..., None])[..., 0]
+    i, j, k, det = i[ok], j[ok], k[ok], det[ok]
+    p = -(d[i, None] * cross[j, k] + d[j, None] * cross[k, i] + d[k, None] * cross[i, j]) / det[:, None]
     scale = 1.0 + np.abs(p).max(axis=1)
-    inside = np.all(p @ h[:, :3].T + h[:, 3] <= 1e-9 * scale[:, None], axis=1)
+    inside = np.all(p @ nrm.T + d <= 1e-9 * scale[:, None], axis=1)
     return p[inside]
 
 
