@@ -231,3 +231,31 @@ def test_a_light_moving_for_hundreds_of_frames_beside_one_that_stays(replay):
         got = R.render(planes=8)
     want = Renderer(moved, threads=1).render(planes=8)
     assert np.array_equal(got.beauty, want.beauty)
+
+
+def test_a_moving_light_keeps_a_bounded_number_of_shadow_maps():
+    """Each frame of a moving light makes a shadow map and a set-up; the Renderer keeps only the
+    most recent ones, so a long sequence's memory stays bounded (a 4096^2 map is 128 MB), while a
+    repeated frame still finds its own."""
+    import dataclasses
+    import gc
+
+    from fogvol.shadow import ShadowMapData
+
+    def alive():
+        gc.collect()
+        return sum(isinstance(o, ShadowMapData) for o in gc.get_objects())
+
+    sc = small(fv.load_scene(scene_path("dusty_room")), 8, 6)
+    sun = sc.lights[0]
+    sun = sun.replace(shadow=dataclasses.replace(sun.shadow, resolution=8))
+    R = Renderer(sc, threads=1)
+    before = alive()
+    for i in range(100):
+        R.set_scene(sc.replace(lights=[sun.replace(position=tuple(np.add(sun.position, (1e-4 * i, 0.0, 0.0))))]
+                               + list(sc.lights[1:])))
+        R.render(planes=8)
+    assert alive() - before <= 16
+    made = R.counters.shadow_maps, R.counters.lights_set_up
+    R.render(planes=8)  # the last frame again: nothing made anew
+    assert (R.counters.shadow_maps, R.counters.lights_set_up) == made

@@ -30,6 +30,7 @@ from .multisample import Guide, Multisample, clear_listed, coherence, list_lengt
 from .result import LightStats, RenderResult
 from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights
 from .split_frame import SplitFrames
+from .store import Kept
 from .values import make_split, make_view
 
 
@@ -63,9 +64,9 @@ class Renderer:
         opt = self.options
         self.replay = self.device.is_cuda if opt.replay is None else opt.replay
         self._replay = Replay(self.device, self.device.is_cuda if opt.graphs is None else opt.graphs)
-        self._maps: dict = {}  # shadow maps by the light placement and shape they were made for
+        self._maps = Kept(8)  # shadow maps by the light placement and shape they were made for
         self._uploads: dict = {}  # textures already on the device
-        self._setup_cache: dict = {}
+        self._setup_cache = Kept(8)
         self._view_cache = None
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
@@ -112,7 +113,7 @@ class Renderer:
         self._geometry = self._geometry_key(scene)
         self._maps.clear()
         self._gbuffer = None
-        self._setup_cache = {}
+        self._setup_cache.clear()
         self._replay.clear()
 
     def _upload_meshes(self):
@@ -194,9 +195,8 @@ class Renderer:
         sm = build_shadow_map(light, self.mesh, self.device, bands=self.bands)
         self.counters.shadow_maps += 1
         if self.reuse_shadow_maps:
-            if len(self._maps) > 64:
-                self._maps.clear()
-            self._maps[key] = sm
+            self._maps.put(key, sm)
+            self._maps.trim(keep=len(self.scene.lights))
         return sm
 
     def view(self, cam_key=None) -> View:
@@ -258,7 +258,7 @@ class Renderer:
         and settings stay the same, so a repeated frame spends its host time on launches only."""
         sc = self.scene
         full_keys = [(lk, keys.camera, keys.medium, self._geometry, fs) for lk in keys.lights]
-        if not self.reuse_shadow_maps or len(self._setup_cache) > 256:  # (a moving light adds one a frame)
+        if not self.reuse_shadow_maps:  # nothing carries over between frames
             self._setup_cache.clear()
         missing = [i for i, k in enumerate(full_keys) if k not in self._setup_cache]
         if missing:
@@ -279,8 +279,10 @@ class Renderer:
                     self.counters.lights_set_up += 1
                     bd = self.options.cuda_block_dim if self.device.is_cuda else None
                     self._compile_seconds += load(setup.kernel, self.device, bd, setup.features.describe())
-                self._setup_cache[full_keys[i]] = setup
-        return [self._setup_cache[k] for k in full_keys]
+                self._setup_cache.put(full_keys[i], setup)
+        setups = [self._setup_cache.get(k) for k in full_keys]
+        self._setup_cache.trim(keep=len(full_keys))
+        return setups
 
     def _light_inputs(self, setup: LightSetup, view: View, buf: FrameBuffers, counts, listed: Multisample = None):
         """make_inputs for a light's plane launch (see _launch_rows); ``listed``: a surfaces-only
