@@ -139,13 +139,25 @@ def chunks_for(options: RenderOptions, device, width: int, est: np.ndarray, plan
     every SM hide the latency of the plane loop)."""
     if options.plane_chunks is not None:
         return chunk_rows(est, width, forced=max(1, min(int(options.plane_chunks), planes)), options=options)
-    target = options.chunk_threads or device.sm_count * options.chunk_threads_per_sm
-    return chunk_rows(est, width, target=target, options=options)
+    return chunk_rows(est, width, target=_chunk_target(options, device), options=options)
+
+
+def _chunk_target(options: RenderOptions, device) -> int:
+    return options.chunk_threads or device.sm_count * options.chunk_threads_per_sm
 
 
 def splits_planes(options: RenderOptions, device) -> bool:
     """Whether lights' planes may be split over threads on ``device`` (see chunks_for)."""
     return options.plane_chunks is not None or options.chunk_threads is not None or device.is_cuda
+
+
+def chunked_up_to(options: RenderOptions, device) -> int | None:
+    """The most pixels a light's scissor may have for its planes to be split on ``device`` (None:
+    never split). A scissor of more pixels than the chunks' target threads already has a thread
+    per pixel past it (chunk_rows gives no split), so its rows' plane bounds need not be made."""
+    if not splits_planes(options, device):
+        return None
+    return 1 << 62 if options.plane_chunks is not None else _chunk_target(options, device)
 
 
 def run_ops(ops: list):

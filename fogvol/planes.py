@@ -90,6 +90,16 @@ class LightFootprint:
     rect: tuple  # scissor (x0, y0, x1, y1), pixels, half-open
     visible: bool
 
+    @property
+    def pixels(self) -> int:
+        x0, y0, x1, y1 = self.rect
+        return (x1 - x0) * (y1 - y0)
+
+
+def view_depth(point, cam: Camera) -> float:
+    """The view depth (distance in front of the camera, along its axis) of a world-space point."""
+    return -float((np.linalg.inv(cam.to_world) @ np.append(np.asarray(point, np.float64), 1.0))[2])
+
 
 def footprint(light: Uberlight, cam: Camera) -> LightFootprint:
     h = halfspaces_in_camera(light, cam)

@@ -80,6 +80,8 @@ def test_chunk_rows_takes_the_least_planes_that_fit():
             assert got is None
         else:
             assert got.per_row.tolist() == want[0].tolist() and set(got.table[:, 3].tolist()) == {want[1]}
+        if width * len(est) > target:  # a scissor past the target is never split (chunked_up_to)
+            assert got is None
 
 
 def test_row_bounds_hold_every_pixels_planes():

@@ -17,7 +17,7 @@ from .. import memory
 from ..errors import FieldError, FogvolError
 from ..fields import boolean, integer
 from ..kcache import load
-from ..launch import Bands, Replay, default_threads, run_ops, splits_planes
+from ..launch import Bands, Replay, chunked_up_to, default_threads, run_ops
 from ..light import Uberlight
 from ..options import DEFAULT_OPTIONS, RenderOptions
 from ..scene import Scene
@@ -239,7 +239,7 @@ class Renderer:
         fs = self._settings(planes=planes, placement=placement)
         depth = self.primary()[0] if depth is None else depth
         return place_lights(self.scene.lights, self.scene.camera, self.view(), depth, fs.planes, fs.placement,
-                            self.device, rows=rows)
+                            self.device, rows_up_to=1 << 62 if rows else None)
 
     def _settings(self, stats=False, full=False, **given) -> FrameSettings:
         """The frame's settings: the scene's [render] table overridden by render()'s arguments
@@ -264,11 +264,11 @@ class Renderer:
         if missing:
             if before_place is not None:
                 before_place()  # the depth buffer is read for the planes' far end
-            split = splits_planes(self.options, self.device)
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
-                                  fs.planes, fs.placement, self.device, rows=split)
+                                  fs.planes, fs.placement, self.device,
+                                  rows_up_to=chunked_up_to(self.options, self.device))
             ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
-                               has_mesh=self.has_mesh, split_planes=split, bands=self.bands, uploads=self._uploads,
+                               has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
                                unused=self._unused)
             for i, p in zip(missing, placed):
                 light = sc.lights[i]

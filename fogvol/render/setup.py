@@ -79,27 +79,30 @@ class LightSetup:
 
 
 def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, placement: str, device,
-                 rows: bool = False) -> list:
+                 rows_up_to: int | None = None) -> list:
     """A Placement per light: its planes through its volume inside the camera frustum and in front
-    of the farthest surface seen inside its scissor; with ``rows``, each row's plane bound from the
-    span of its pixels' clipped rays. One depth pass per light, one read-back for all."""
+    of the farthest surface seen inside its scissor; for a light whose scissor has at most
+    ``rows_up_to`` pixels, each row's plane bound from the span of its pixels' clipped rays (the
+    split of its planes over threads is made from them). One depth pass per light, one read-back
+    for all."""
     fps = [PL.footprint(light, cam) for light in lights]
+    rows = [rows_up_to is not None and fp.visible and fp.pixels <= rows_up_to for fp in fps]
     n = max(len(lights), 1)
     at = [n] * (len(lights) + 1)  # where each light's rows begin in ext
     for i, fp in enumerate(fps):
-        at[i + 1] = at[i] + (2 * (fp.rect[3] - fp.rect[1]) if rows and fp.visible else 0)
+        at[i + 1] = at[i] + (2 * (fp.rect[3] - fp.rect[1]) if rows[i] else 0)
     ext = np.zeros(at[-1], np.float32)
     for i, fp in enumerate(fps):
         h = (at[i + 1] - at[i]) // 2
         ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]] = np.inf, -np.inf
     ext = wp.array(ext, dtype=float, device=device)
     clips = (wp.array(np.concatenate([fp.halfspaces for fp in fps]).astype(np.float32), dtype=wp.vec4,
-                      device=device) if rows and fps else None)
+                      device=device) if any(rows) else None)
     for i, fp in enumerate(fps):
         if fp.visible:
             x0, y0, x1, y1 = fp.rect
             dim = (y1 - y0, -(-(x1 - x0) // SPAN))
-            if rows:
+            if rows[i]:
                 wp.launch(rect_extent, dim=dim, inputs=[view, depth, x0, y0, x1, i, clips, at[i], y1 - y0, ext],
                           device=device)
             else:
@@ -111,10 +114,10 @@ def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, pl
             out.append(Placement(fp, None))
             continue
         kind = PL.placement_for(light, placement)
-        focus = -float((np.linalg.inv(PL.light_to_camera(light, cam)) @ [0.0, 0.0, 0.0, 1.0])[2])
+        focus = PL.view_depth(light.to_world[:3, 3], cam) if kind == "equiangular" else 0.0
         ps = PL.place_planes(fp, planes, float(ext[i]), kind, focus)
         est = None
-        if rows and ps is not None:
+        if rows[i] and ps is not None:
             h = (at[i + 1] - at[i]) // 2
             # (a light that lights surfaces only has no planes to split)
             est = (planes_in(ps.bounds, ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]]) if light.volumetric
@@ -132,7 +135,6 @@ class SetupContext:
     device: object
     options: RenderOptions
     has_mesh: bool
-    split_planes: bool  # lights' planes may be split over threads (launch.splits_planes)
     bands: Bands  # a CPU's row bands (the shadow map's bounds are made in them)
     uploads: dict  # textures already on the device
     unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
@@ -156,8 +158,8 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
     fr = light_frame(light, ctx.cam, fp, ps, ctx.medium, fs.precision, fs.rounding, shadow_map, fs.jitter,
                      options.reach_margin)
     x0, y0, x1, y1 = fp.rect
-    chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if ctx.split_planes and light.volumetric \
-        else None
+    chunks = chunks_for(options, dev, x1 - x0, placed.rows, fs.planes) if placed.rows is not None and \
+        light.volumetric else None
     n_chunks = 1 if chunks is None else chunks.most
     kernel = plane_kernel(F, hg=(ctx.medium.g != 0.0) or fs.full, stats=fs.stats, equi=ps.kind == "equiangular",
                           chunked=n_chunks > 1, options=options, radial=fs.exact_slabs and inverse_square(light),
