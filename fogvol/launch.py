@@ -13,6 +13,7 @@ chosen.
 
 from __future__ import annotations
 
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -28,33 +29,67 @@ def default_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+# A launch's work on one CPU core, roughly (ns; a 2-core Zen 3, docs/performance.md "Bands"): a
+# light's plane kernel per pixel of its scissor and per plane; the composite, the primary rays and
+# a split frame's resolve per pixel (the resolve per surface sample). A band's own launch costs
+# 0.15-0.2 ms of Python under the GIL, so a small launch split into many bands runs slower than
+# whole.
+PLANE_PIXEL_NS, PLANE_NS, COMPOSITE_NS, PRIMARY_NS, RESOLVE_NS = 50.0, 0.5, 11.0, 250.0, 50.0
+
+
+def plane_work(pixels: int, planes: int) -> float:
+    return pixels * (PLANE_PIXEL_NS + PLANE_NS * planes)
+
+
 class Bands:
     """Row bands of a launch on a CPU, run by a pool of ``threads`` threads (none for one thread or
     a GPU, where a launch runs whole). More bands than threads: light volumes are uneven on
-    screen."""
+    screen; but no band given less than ``min_band_ns`` of work. A launch's ``work`` is estimated
+    (the constants above) and corrected by what the kernel's last launch took per unit of it (a
+    kernel of many features, an omni light's exact slabs, costs ten times a plain one)."""
 
-    def __init__(self, device, threads: int):
+    def __init__(self, device, threads: int, min_band_ns: float = 0.0):
         self.device = device
         self.threads = threads
+        self.min_band_ns = min_band_ns
         self.pool = ThreadPoolExecutor(threads) if device.is_cpu and threads > 1 else None
         self.count = threads * 8 if self.pool is not None else 1
         self._loaded: set = set()
+        self._per_unit: dict = {}  # kernel: measured ns per unit of estimated work
 
-    def run(self, kernel, rows: int, launch, bands: int | None = None):
+    def run(self, kernel, rows: int, launch, bands: int | None = None, work: float | None = None):
         """``launch(first_row, end_row, band)`` for bands of ``rows`` rows (one call, band 0, without
-        a pool or for fewer rows than two per thread); ``bands``: how many (default: ``count``).
-        A band's index is its own: a CPU's atomic add is a plain read-modify-write, so counters
-        that bands share would race."""
-        if self.pool is None or rows < 2 * self.threads:
+        a pool or for fewer rows than two per thread); ``bands``: how many (default: ``count``),
+        and no more than ``work`` (the launch's estimated ns on one core, if given) over
+        min_band_ns. A band's index is its own: a CPU's atomic add is a plain read-modify-write,
+        so counters that bands share would race."""
+        if self.pool is None:
             launch(0, rows, 0)
             return
-        bands = min(rows, bands or self.count)
-        edges = np.linspace(0, rows, bands + 1).astype(int)
-        todo = [(int(edges[b]), int(edges[b + 1]), b) for b in range(bands) if edges[b + 1] > edges[b]]
-        if kernel not in self._loaded:
-            launch(*todo.pop(0))  # the first launch compiles or loads the module: threads must not race on it
-            self._loaded.add(kernel)
-        list(self.pool.map(lambda t: launch(*t), todo))
+        bands = bands or self.count
+        sized = work is not None and work > 0 and self.min_band_ns > 0
+        if sized:
+            bands = min(bands, int(work * self._per_unit.get(kernel, 1.0) // self.min_band_ns))
+        spent = []
+
+        def timed(a, b, band):
+            t = time.perf_counter()
+            launch(a, b, band)
+            spent.append(time.perf_counter() - t)
+
+        first = kernel not in self._loaded  # its first launch loads (or compiles) its module
+        self._loaded.add(kernel)
+        if rows < 2 * self.threads or bands <= 1:
+            timed(0, rows, 0)
+        else:
+            bands = min(rows, bands)
+            edges = np.linspace(0, rows, bands + 1).astype(int)
+            todo = [(int(edges[b]), int(edges[b + 1]), b) for b in range(bands) if edges[b + 1] > edges[b]]
+            if first:
+                timed(*todo.pop(0))  # before the threads: they must not race on loading the module
+            list(self.pool.map(lambda t: timed(*t), todo))
+        if sized and not first:
+            self._per_unit[kernel] = sum(spent) * 1e9 / work
 
     def close(self):
         if self.pool is not None:

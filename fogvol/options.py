@@ -40,6 +40,10 @@ class RenderOptions:
     GPU's warps need); the same values either way. None: the device's own."""
 
     # -- launches ------------------------------------------------------------------------------
+    min_band_ns: float = 750_000.0
+    """The least work (ns on one core, as fogvol.launch estimates it) a CPU launch's row band is
+    given: each band's launch costs 0.15-0.2 ms of Python, so a small frame runs in fewer bands
+    (0: always threads x 8 bands)."""
     cuda_block_dim: int = 128
     """Threads per block of a GPU plane launch."""
     chunk_threads_per_sm: int = 1536
@@ -74,6 +78,7 @@ class RenderOptions:
             if getattr(self, name) is not None:
                 F.integer(name, getattr(self, name), lo, hi)
         F.real("reach_margin", self.reach_margin, -1.0, 1.0)
+        F.real("min_band_ns", self.min_band_ns, 0.0, 1e12)
         for name in ("footprint_bounds_gpu", "footprint_bounds_cpu"):
             v = getattr(self, name)
             if not isinstance(v, tuple) or not all(t in ("spot", "omni") for t in v):

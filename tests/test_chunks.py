@@ -187,3 +187,30 @@ def test_depth_range_kernels_equal_the_per_pixel_reduction():
         assert got_max.numpy()[0] == max(0.0, host[y0:y1, x0:x1].max()) == got.numpy()[0]
         met.append(np.isfinite(got.numpy()[1:]).sum())
     assert met[0] > 100 and met[3] > 100  # most rows' rays meet the light: the spans are compared
+
+
+def test_bands_follow_the_launchs_work():
+    """A CPU launch is split into no more row bands than its work over min_band_ns (a band's own
+    launch costs 0.15-0.2 ms of Python), into threads x 8 without a work estimate, and whole below
+    two bands' worth; the frame is the same however its launches are banded."""
+    import warp as wp
+
+    from fogvol.launch import Bands
+
+    def bands_of(work, rows=100, min_band_ns=1000.0):
+        calls = []
+        b = Bands(wp.get_device("cpu"), 2, min_band_ns)
+        b.run("k", rows, lambda a, e, band: calls.append((a, e, band)), work=work)
+        b.close()
+        assert sorted((a, e) for a, e, _ in calls)[0][0] == 0 and sum(e - a for a, e, _ in calls) == rows
+        return len(calls)
+
+    assert bands_of(None) == 16
+    assert bands_of(1e9) == 16
+    assert bands_of(5500.0) == 5
+    assert bands_of(1999.0) == 1
+    assert bands_of(5500.0, rows=3) == 1  # fewer rows than two per thread
+    sc = small(fv.load_scene(scene_path("dusty_room")), 96, 54)
+    whole = Renderer(sc, threads=2).render(planes=32, stats=True)
+    banded = Renderer(sc, threads=2, options=RenderOptions(min_band_ns=0.0)).render(planes=32, stats=True)
+    assert np.array_equal(whole.beauty, banded.beauty) and np.array_equal(whole.fill, banded.fill)

@@ -17,7 +17,7 @@ from .. import memory
 from ..errors import FieldError, FogvolError
 from ..fields import boolean, integer
 from ..kcache import load
-from ..launch import Bands, Replay, chunked_up_to, default_threads, run_ops
+from ..launch import COMPOSITE_NS, PRIMARY_NS, Bands, Replay, chunked_up_to, default_threads, plane_work, run_ops
 from ..light import Uberlight
 from ..options import DEFAULT_OPTIONS, RenderOptions
 from ..scene import Scene
@@ -59,7 +59,7 @@ class Renderer:
             names = ", ".join(d.alias for d in wp.get_devices())
             raise FogvolError(f"is not a device here ({names})", field="device", value=device) from None
         self.threads = default_threads() if threads is None else integer("threads", threads, 1, 256)
-        self.bands = Bands(self.device, self.threads)
+        self.bands = Bands(self.device, self.threads, self.options.min_band_ns)
         self.keys = SceneKeys()
         opt = self.options
         self.replay = self.device.is_cuda if opt.replay is None else opt.replay
@@ -207,9 +207,10 @@ class Renderer:
             self._view_cache = (cam_key, make_view(cam))
         return self._view_cache[1]
 
-    def _launch_rows(self, kernel, rect, make_inputs, block_dim=None, flat=False, bands=None):
+    def _launch_rows(self, kernel, rect, make_inputs, block_dim=None, flat=False, bands=None, work=None):
         """``kernel`` over the rows of ``rect`` in the CPU's bands; ``make_inputs(x0, y0, band,
-        rows)``: one band's inputs; ``flat``: a one-dimensional launch of the band's pixels."""
+        rows)``: one band's inputs; ``flat``: a one-dimensional launch of the band's pixels;
+        ``work``: the launch's estimated ns on one core (Bands.run)."""
         x0, y0, x1, y1 = rect
         w = x1 - x0
 
@@ -217,7 +218,7 @@ class Renderer:
             wp.launch(kernel, dim=(b - a) * w if flat else (b - a, w), inputs=make_inputs(x0, y0 + a, band, b - a),
                       device=self.device, block_dim=block_dim)
 
-        self.bands.run(kernel, y1 - y0, launch, bands)
+        self.bands.run(kernel, y1 - y0, launch, bands, work)
 
     def primary(self, view: View | None = None):
         """Primary rays: the depth buffer, normals and albedo as device arrays."""
@@ -230,7 +231,7 @@ class Renderer:
         mesh_id = self.mesh.id if self.has_mesh else wp.uint64(0)
         self.counters.primary_rays += 1
         self._launch_rows(primary_rays, (0, 0, W, H), lambda ox, oy, band, rows: [
-            view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo])
+            view, ox, oy, mesh_id, int(self.has_mesh), self.face_albedo, depth, normal, albedo], work=W * H * PRIMARY_NS)
         return depth, normal, albedo
 
     def place(self, depth=None, planes: int | None = None, placement: str | None = None, rows: bool = False) -> list:
@@ -399,7 +400,7 @@ class Renderer:
         folded = setups[last] if last is not None else None
         if self._composites or folded is not None:
             self._launch_rows(composite, (0, 0, cam.width, cam.height), self._composite_inputs(view, buf, folded),
-                              bands=self.threads)
+                              bands=self.threads, work=cam.width * cam.height * COMPOSITE_NS)
         depth_kept = self._gbuffer is not None  # the depth buffer is kept for the next frame
         return self._result(t0, buf.outputs(), to_host, fs, light_stats,
                             kept=(False, False, False, depth_kept, False, False))
@@ -421,7 +422,8 @@ class Renderer:
                     wp.launch(add_partials, dim=(y1 - y0, x1 - x0), inputs=self._sums_inputs(setup, buf)(),
                               device=self.device)
             else:
-                self._launch_rows(setup.kernel, setup.rect, inputs, block_dim=bd, flat=True)
+                self._launch_rows(setup.kernel, setup.rect, inputs, block_dim=bd, flat=True,
+                                  work=plane_work((x1 - x0) * (y1 - y0), setup.planes.count))
             light_stats.append(self._light_stats(setup, fs))
             pending.append((light_stats[-1], counts))
         return light_stats, pending

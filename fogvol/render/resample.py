@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import warp as wp
 
+from ..launch import RESOLVE_NS
 from .device import View
 from .kernels import background_seen
 
@@ -214,7 +215,7 @@ def combine(fog_frame, surf_frame, surf_view, scene, device, bands) -> SplitLaye
         def launch(a, b, band):
             wp.launch(kernel, dim=(b - a, shape[1]), inputs=[a] + inputs, device=device)
 
-        bands.run(kernel, shape[0], launch)
+        bands.run(kernel, shape[0], launch, work=shape[0] * shape[1] * aa * aa * RESOLVE_NS)
 
     nearest = int(fog_frame.depth.shape == (H, W))
     out = SplitLayers(*(wp.empty((H, W), dtype=t, device=device) for t in (wp.vec3, wp.vec3, wp.vec3, float, float,
