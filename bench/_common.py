@@ -17,6 +17,29 @@ def scene_path(name: str) -> str:
     return os.path.join(ROOT, "scenes", name + ".toml")
 
 
+def frame_arguments(description: str | None, resolution: str, planes: int):
+    """An argument parser with the frame's --device, --resolution (WxH) and --planes; parse with
+    parse_frame_arguments, which adds ``size`` (width, height)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--resolution", default=resolution, help="WxH")
+    ap.add_argument("--planes", type=int, default=planes)
+    return ap
+
+
+def parse_frame_arguments(ap):
+    args = ap.parse_args()
+    try:
+        args.size = tuple(int(x) for x in args.resolution.split("x"))
+        if len(args.size) != 2 or min(args.size) < 1:
+            raise ValueError
+    except ValueError:
+        ap.error(f"--resolution must be WxH, not {args.resolution!r}")
+    return args
+
+
 def box4(img):
     """The image box-filtered 4x4 (as a viewer averages interleaved planes), rows and columns past
     a multiple of 4 dropped."""

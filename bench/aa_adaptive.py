@@ -10,10 +10,9 @@ Relative RMSE in %; "max" is the largest difference in one pixel over the layer'
 
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
-from _common import SCENES, Table, scene_path
+from _common import SCENES, Table, frame_arguments, parse_frame_arguments, scene_path
 
 import fogvol as fv
 from fogvol.reference import relative_rmse
@@ -33,14 +32,11 @@ def box(a: np.ndarray, n: int) -> np.ndarray:
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--resolution", default="640x360")
-    ap.add_argument("--planes", type=int, default=128)
+    ap = frame_arguments(__doc__.splitlines()[0], "640x360", 128)
     ap.add_argument("--aa", type=int, default=2)
-    ap.add_argument("--device", default="cpu")
     ap.add_argument("--scenes", default=",".join(SCENES + ["sun_sweep"]), help="comma-separated scene names")
-    args = ap.parse_args()
-    w, h = map(int, args.resolution.split("x"))
+    args = parse_frame_arguments(ap)
+    w, h = args.size
     n = args.aa
     tab = Table(["scene", "listed %", "surface vs all samples", "max", "beauty vs all samples", "plain vs all"],
                 widths=[12, 9, 22, 8, 21, 13], title=f"{w}x{h} / {args.planes} planes, aa {n}, on {args.device}")

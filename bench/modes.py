@@ -17,11 +17,10 @@ anti-aliasing changes, not an error.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 
-from _common import SCENES, Table, box4, scene_path
+from _common import SCENES, Table, box4, frame_arguments, parse_frame_arguments, scene_path
 
 import fogvol as fv
 from fogvol.reference import relative_rmse
@@ -45,14 +44,11 @@ def load(name: str):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--resolution", default="640x360")
-    ap.add_argument("--planes", type=int, default=128)
+    ap = frame_arguments(__doc__.splitlines()[0], "640x360", 128)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenes", default=",".join(SCENES + ["sun_sweep"]), help="comma-separated scene names")
-    args = ap.parse_args()
-    res = tuple(int(x) for x in args.resolution.split("x"))
+    args = parse_frame_arguments(ap)
+    res = args.size
     tab = Table(["scene", "mode", "ms", "x plain", "fog vs 4x planes %"], widths=[12, 28, 8, 8, 18],
                 title=f"{args.resolution} / {args.planes} planes on {args.device}")
     for name in args.scenes.split(","):

@@ -13,7 +13,6 @@ frames (host time: a wait for the device shows as time in a synchronizing call).
 
 from __future__ import annotations
 
-import argparse
 import cProfile
 import io
 import pstats
@@ -21,7 +20,7 @@ import statistics
 import time
 
 import numpy as np
-from _common import Table, scene_path
+from _common import Table, frame_arguments, parse_frame_arguments, scene_path
 
 import fogvol as fv
 from fogvol.render import Renderer
@@ -95,14 +94,11 @@ def main():
 
     from fogvol.shadow import build_shadow_map
 
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--resolution", default="1920x1080")
-    ap.add_argument("--planes", type=int, default=256)
+    ap = frame_arguments(__doc__.splitlines()[0], "1920x1080", 256)
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--profile", help="write the full profile (pstats text) here")
-    args = ap.parse_args()
-    w, h = (int(x) for x in args.resolution.split("x"))
+    args = parse_frame_arguments(ap)
+    w, h = args.size
     sc = fv.load_scene(scene_path("dusty_room"))
     sc = sc.replace(camera=sc.camera.replace(resolution=(w, h)))
     R = Renderer(sc, device=args.device)
