@@ -4,8 +4,8 @@ millimetre a frame, against repeats of one frame.
     python bench/moving_profile.py [--device cuda:0] [--resolution 1920x1080] [--planes 256]
                                    [--frames 40] [--profile PATH]
 
-Prints the medians of a moving frame (the render call's host time, and the time until the
-device is idle) and of a static one; the pieces a moving frame adds, timed alone (its shadow
+Prints the medians of a moving frame (set_scene and the render call's host time, and the time
+until the device is idle; the moved scenes are built beforehand) and of a static one; the pieces a moving frame adds, timed alone (its shadow
 map, with and without its bounds); on a GPU, whether a set-up's small upload waits for the
 kernels queued before it; and the functions a profiler finds most time in over the moving
 frames (host time: a wait for the device shows as time in a synchronizing call).
@@ -105,10 +105,13 @@ def main():
     dev = R.device
     sync = lambda: wp.synchronize_device(dev)  # noqa: E731
     step = [0]
+    # the moved scenes are built before they are timed: building one (Scene.replace, which checks
+    # every field) is the caller's work, timed apart below
+    moved = [shifted(sc, i) for i in range(3 * args.frames + 4)]
 
     def moving(_i):
         step[0] += 1
-        R.set_scene(shifted(sc, step[0]))
+        R.set_scene(moved[step[0] % len(moved)])
         R.render(planes=args.planes, to_host=False)
 
     def static(_i):
@@ -133,6 +136,7 @@ def main():
     parts.row(f"shadow map {light.shadow.resolution}^2", f"{timed(sm, sync, 10)[1]:.2f}")
     bounds = lambda i: build_shadow_map(shifted(sc, i).lights[0], R.mesh, dev, bands=R.bands).bounds(1)  # noqa: E731
     parts.row("shadow map and its bounds", f"{timed(bounds, sync, 10)[1]:.2f}")
+    parts.row("the moved scene built (host)", f"{timed(lambda i: shifted(sc, i), sync, 10)[0]:.2f}")
 
     if dev.is_cuda:  # does a small upload wait for the kernels queued before it?
         up = Table(["1 KB upload", "host ms (median of 10)"], title="a set-up's small upload, device idle or busy")
