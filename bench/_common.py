@@ -40,6 +40,14 @@ def parse_frame_arguments(ap):
     return args
 
 
+def moved_light(sc, i: int, step: float = 0.001):
+    """The scene with its first light moved i x ``step`` metres along x (a light that moves every
+    frame: its shadow map and set-up are made anew)."""
+    light = sc.lights[0]
+    x, y, z = light.position
+    return sc.replace(lights=[light.replace(position=(x + step * i, y, z))] + list(sc.lights[1:]))
+
+
 def box4(img):
     """The image box-filtered 4x4 (as a viewer averages interleaved planes), rows and columns past
     a multiple of 4 dropped."""

@@ -17,7 +17,7 @@ import statistics
 import time
 
 import numpy as np
-from _common import Table, scene_path
+from _common import Table, moved_light, scene_path
 
 import fogvol as fv
 from fogvol.options import DEFAULT_OPTIONS
@@ -34,9 +34,7 @@ def moving_frames(name: str, n: int) -> list:
     if sc.animated:  # its own frames, spread over its range
         span = sc.animation.frames
         return [tiny(sc.frame(int(f))) for f in np.linspace(span[0], span[-1], n)]
-    L = sc.lights[0]
-    return [tiny(sc.replace(lights=[L.replace(position=tuple(np.add(L.position, (0.001 * i, 0.0, 0.0))))]
-                            + list(sc.lights[1:]))) for i in range(n)]
+    return [tiny(moved_light(sc, i)) for i in range(n)]
 
 
 def main():

@@ -20,16 +20,10 @@ import statistics
 import time
 
 import numpy as np
-from _common import Table, frame_arguments, parse_frame_arguments, scene_path
+from _common import Table, frame_arguments, moved_light, parse_frame_arguments, scene_path
 
 import fogvol as fv
 from fogvol.render import Renderer
-
-
-def shifted(sc, i: int):
-    sun = sc.lights[0]
-    return sc.replace(lights=[sun.replace(position=tuple(np.add(sun.position, (0.001 * i, 0.0, 0.0))))]
-                      + list(sc.lights[1:]))
 
 
 def timed(fn, sync, n: int) -> tuple:
@@ -107,7 +101,7 @@ def main():
     step = [0]
     # the moved scenes are built before they are timed: building one (Scene.replace, which checks
     # every field) is the caller's work, timed apart below
-    moved = [shifted(sc, i) for i in range(3 * args.frames + 4)]
+    moved = [moved_light(sc, i) for i in range(3 * args.frames + 4)]
 
     def moving(_i):
         step[0] += 1
@@ -132,11 +126,11 @@ def main():
 
     light = sc.lights[0]
     parts = Table(["piece alone", "ms (until idle)"], title="what a moving frame adds, each timed alone")
-    sm = lambda i: build_shadow_map(shifted(sc, i).lights[0], R.mesh, dev, bands=R.bands)  # noqa: E731
+    sm = lambda i: build_shadow_map(moved_light(sc, i).lights[0], R.mesh, dev, bands=R.bands)  # noqa: E731
     parts.row(f"shadow map {light.shadow.resolution}^2", f"{timed(sm, sync, 10)[1]:.2f}")
-    bounds = lambda i: build_shadow_map(shifted(sc, i).lights[0], R.mesh, dev, bands=R.bands).bounds(1)  # noqa: E731
+    bounds = lambda i: build_shadow_map(moved_light(sc, i).lights[0], R.mesh, dev, bands=R.bands).bounds(1)  # noqa: E731
     parts.row("shadow map and its bounds", f"{timed(bounds, sync, 10)[1]:.2f}")
-    parts.row("the moved scene built (host)", f"{timed(lambda i: shifted(sc, i), sync, 10)[0]:.2f}")
+    parts.row("the moved scene built (host)", f"{timed(lambda i: moved_light(sc, i), sync, 10)[0]:.2f}")
 
     if dev.is_cuda:  # does a small upload wait for the kernels queued before it?
         up = Table(["1 KB upload", "host ms (median of 10)"], title="a set-up's small upload, device idle or busy")
@@ -149,7 +143,7 @@ def main():
             for i in range(10):
                 sync()
                 if busy:
-                    build_shadow_map(shifted(sc, 500 + i).lights[0], R.mesh, dev, bands=R.bands)
+                    build_shadow_map(moved_light(sc, 500 + i).lights[0], R.mesh, dev, bands=R.bands)
                 t = time.perf_counter()
                 if how == "array":
                     wp.array(small, dtype=float, device=dev)

@@ -26,7 +26,7 @@ import statistics
 import tempfile
 import time
 
-from _common import Table, scene_path
+from _common import Table, moved_light, scene_path
 
 import fogvol as fv
 from fogvol import Renderer
@@ -46,19 +46,15 @@ def device_name(device: str) -> str:
 
 def moving_vs_static(device: str, res, planes: int, pairs: int = 7) -> dict:
     """A dusty_room frame whose light has moved against a repeat of the same frame."""
-    import numpy as np
-
     sc = fv.load_scene(scene_path("dusty_room"))
     sc = sc.replace(camera=sc.camera.replace(resolution=res))
-    sun = sc.lights[0]
     R = Renderer(sc, device=device)
     R.render(planes=planes, to_host=False)
     step = [0]
 
     def moving():
         step[0] += 1
-        p = np.asarray(sun.position, float) + [0.002 * step[0], 0.0, 0.0]
-        R.set_scene(sc.replace(lights=[sun.replace(position=tuple(p))] + sc.lights[1:]))
+        R.set_scene(moved_light(sc, step[0], 0.002))
         R.render(planes=planes, to_host=False)
 
     def static():
