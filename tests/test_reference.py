@@ -236,3 +236,40 @@ def test_replayed_launches_render_the_same_frames():
             got, want = A.render(planes=24), B.render(planes=24)
             assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog)
         assert np.array_equal(first.beauty, kept)
+
+
+def test_footprint_kernel_equals_the_numpy_footprint():
+    """A frame's lights' footprints come from one float64 kernel (fogvol.render.footprint); the
+    NumPy construction in fogvol.planes is the reference. Over random poses of every default
+    light (inside, partly and wholly outside the view, behind the camera), shears and spreads,
+    the kernel gives the same scissor, the same depth range to 1e-12 and the same visibility."""
+    from fogvol import planes as PL
+    from fogvol.render.footprint import Footprints
+
+    rng = np.random.default_rng(11)
+    kernel = Footprints()
+    lights, cams = [], []
+    for name in DEFAULT_SCENES + ["sun_sweep"]:
+        sc = fv.load_scene(scene_path(name))
+        lights += sc.lights
+        cams.append(sc.camera)
+    seen = {True: 0, False: 0}
+    for trial in range(300):
+        cam = cams[trial % len(cams)]
+        light = lights[rng.integers(len(lights))]
+        pos = tuple(np.asarray(light.position) + rng.normal(0.0, 4.0, 3))
+        aim = tuple(np.asarray(pos) + rng.normal(0.0, 1.0, 3))
+        changes = dict(position=pos, aim=aim)
+        if light.type == "spot":
+            changes.update(shearx=float(rng.uniform(-0.3, 0.3)), width=float(light.width * rng.uniform(0.5, 3)))
+        moved = [light.replace(**changes) for _ in range(int(rng.integers(1, 3)))]
+        got = kernel(moved, cam)
+        for L, g in zip(moved, got):
+            want = PL.footprint(L, cam)
+            assert g.visible == want.visible and g.rect == want.rect, (trial, g.rect, want.rect)
+            if want.visible:
+                assert abs(g.z_near - want.z_near) <= 1e-12 * (1 + want.z_near)
+                assert abs(g.z_far - want.z_far) <= 1e-12 * (1 + want.z_far)
+            np.testing.assert_array_equal(g.halfspaces, want.halfspaces)
+            seen[want.visible] += 1
+    assert seen[True] > 50 and seen[False] > 20  # both cases were met

@@ -23,6 +23,7 @@ from ..options import DEFAULT_OPTIONS, RenderOptions
 from ..scene import Scene
 from ..shadow import build_shadow_map
 from .device import View
+from .footprint import Footprints
 from .frame import FrameBuffers, FrameKeys, FrameMemo, RendererCounters
 from .kernels import add_partials, composite, primary_rays
 from .keys import SceneKeys
@@ -68,6 +69,7 @@ class Renderer:
         self._uploads: dict = {}  # textures already on the device
         self._setup_cache = Kept(8)
         self._view_cache = None
+        self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
                             table=wp.zeros(1, dtype=wp.vec4i, device=dev), rows=wp.zeros(1, dtype=int, device=dev),
@@ -267,7 +269,7 @@ class Renderer:
                 before_place()  # the depth buffer is read for the planes' far end
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device,
-                                  rows_up_to=chunked_up_to(self.options, self.device))
+                                  rows_up_to=chunked_up_to(self.options, self.device), footprints=self._footprints)
             ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
                                has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
                                unused=self._unused)

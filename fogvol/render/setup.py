@@ -15,6 +15,7 @@ from ..light import Uberlight
 from ..options import RenderOptions
 from ..uberlight import Features, LightParams, features_of, light_constants, to_params
 from .device import LightFrame, View
+from .footprint import Footprints
 from .kernels import SPAN, rect_extent, rect_max
 from .plane_kernel import plane_kernel
 from .values import light_frame
@@ -79,13 +80,13 @@ class LightSetup:
 
 
 def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, placement: str, device,
-                 rows_up_to: int | None = None) -> list:
+                 rows_up_to: int | None = None, footprints: Footprints | None = None) -> list:
     """A Placement per light: its planes through its volume inside the camera frustum and in front
     of the farthest surface seen inside its scissor; for a light whose scissor has at most
     ``rows_up_to`` pixels, each row's plane bound from the span of its pixels' clipped rays (the
     split of its planes over threads is made from them). One depth pass per light, one read-back
-    for all."""
-    fps = [PL.footprint(light, cam) for light in lights]
+    for all. ``footprints``: the caller's kept Footprints (fogvol.render.footprint)."""
+    fps = (footprints or Footprints())(lights, cam)
     rows = [rows_up_to is not None and fp.visible and fp.pixels <= rows_up_to for fp in fps]
     n = max(len(lights), 1)
     at = [n] * (len(lights) + 1)  # where each light's rows begin in ext
