@@ -259,3 +259,31 @@ def test_a_moving_light_keeps_a_bounded_number_of_shadow_maps():
     made = R.counters.shadow_maps, R.counters.lights_set_up
     R.render(planes=8)  # the last frame again: nothing made anew
     assert (R.counters.shadow_maps, R.counters.lights_set_up) == made
+
+
+@pytest.mark.parametrize("chunks", [None, 3])
+def test_kept_lights_launched_while_a_moved_one_is_set_up(chunks):
+    """On the replay path a frame whose light moved launches the lights it kept before setting
+    the moved one up, where that leaves the order in which the lights add to the fog: any order
+    for two lights, only the lights before the moved one for more. Each frame equals a fresh
+    replaying Renderer's (which sets every light up in scene order), bit for bit."""
+    import dataclasses
+
+    sc = small(fv.load_scene(scene_path("dusty_room")), 48, 27)
+    sun, lamp = sc.lights
+    sun = sun.replace(shadow=dataclasses.replace(sun.shadow, resolution=16))
+    lamp2 = lamp.replace(position=tuple(np.add(lamp.position, (0.4, -0.2, 0.3))), intensity=0.5 * lamp.intensity)
+    opts = RenderOptions(replay=True, graphs=False, plane_chunks=chunks)
+    for order in ("sun lamp", "lamp sun", "lamp sun lamp2", "sun lamp lamp2", "lamp lamp2 sun"):
+        R = Renderer(sc, threads=1, options=opts)
+        for step in range(3):
+            moved = sun.replace(position=tuple(np.add(sun.position, (0.002 * step, 0.0, 0.0))))
+            named = dict(sun=moved, lamp=lamp, lamp2=lamp2)
+            scene = sc.replace(lights=[named[n] for n in order.split()])
+            R.set_scene(scene)
+            got = R.render(planes=16)
+            want = Renderer(scene, threads=1, options=opts).render(planes=16)
+            assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog), (order, step)
+        # the lamp before the sun, or beside it alone, was launched early in each frame after the first
+        assert R.counters.kept_lights_early == (2 if order in ("sun lamp", "lamp sun", "lamp sun lamp2") else
+                                                4 if order == "lamp lamp2 sun" else 0), order

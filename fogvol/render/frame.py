@@ -54,6 +54,7 @@ class RendererCounters:
     primary_rays: int = 0  # g-buffers traced (a moved camera or changed meshes)
     graphs_captured: int = 0  # repeated frames captured as one graph (GPU path)
     shadow_maps: int = 0  # shadow maps rendered (a moved or changed light; meshes changed)
+    kept_lights_early: int = 0  # kept lights launched while a new one was set up (GPU path)
 
 
 @dataclass(frozen=True)

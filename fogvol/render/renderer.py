@@ -256,9 +256,12 @@ class Renderer:
                              placement=rs.placement, exact_slabs=rs.exact_slabs, shadow_samples=rs.shadow_samples,
                              fog_scale=rs.fog_scale, aa=rs.aa, stats=stats, full=full)
 
-    def _setups(self, depth, fs: FrameSettings, keys: FrameKeys, before_place=None) -> list:
+    def _setups(self, depth, fs: FrameSettings, keys: FrameKeys, before_place=None, after_place=None) -> list:
         """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
-        and settings stay the same, so a repeated frame spends its host time on launches only."""
+        and settings stay the same, so a repeated frame spends its host time on launches only.
+        Where some are made anew: ``before_place()`` before the depth buffer is read for their
+        planes, and ``after_place(kept, seen)`` once they are placed, with the kept lights' setups
+        by index and the indices of the new lights that are seen."""
         sc = self.scene
         full_keys = [(lk, keys.camera, keys.medium, self._geometry, fs) for lk in keys.lights]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
@@ -270,6 +273,9 @@ class Renderer:
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device,
                                   rows_up_to=chunked_up_to(self.options, self.device), footprints=self._footprints)
+            if after_place is not None:
+                after_place({i: self._setup_cache.get(k) for i, k in enumerate(full_keys) if i not in missing},
+                            {i for i, p in zip(missing, placed) if p.planes is not None})
             ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
                                has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
                                unused=self._unused)
@@ -511,11 +517,26 @@ class Renderer:
             ops.clear()
             flushed.append(True)  # the ops are no longer the whole frame's
 
-        setups = self._last_setups = self._setups(b.depth, fs, keys, before_place=flush)
+        early: set = set()
+
+        def launch_kept(kept: dict, seen_new: set):
+            # the kept lights' planes run while the new lights are set up, where that keeps the
+            # order in which the lights add to the fog (two terms add the same either way)
+            if self.multisample is not None:
+                return
+            seen = sorted({i for i, st in kept.items() if st is not None} | seen_new)
+            first_new = min(seen_new, default=len(self.scene.lights))
+            for i in seen:
+                if i in kept and (len(seen) <= 2 or i < first_new):
+                    run_ops(self._light_ops(i, kept[i], view, b, seen[-1]))
+                    early.add(i)
+                    self.counters.kept_lights_early += 1
+
+        setups = self._last_setups = self._setups(b.depth, fs, keys, before_place=flush, after_place=launch_kept)
         last = self._folded(setups)
         ms = self._multisample_for(setups)
         if ms is None:
-            light_stats = self._record_lights(setups, view, b, fs, last, ops)
+            light_stats = self._record_lights(setups, view, b, fs, last, ops, early)
         else:
             light_stats = self._record_listed(ms, setups, view, b, fs, traced, ops)
         folded = setups[last] if last is not None else None
@@ -532,23 +553,30 @@ class Renderer:
             self._memo = None
         return self._result(t0, b.outputs(), to_host, fs, light_stats)
 
-    def _record_lights(self, setups: list, view: View, b: FrameBuffers, fs: FrameSettings, last, ops: list) -> list:
-        """Each seen light's launches into ``b`` appended to ``ops`` (the replay path); their
-        LightStats."""
+    def _record_lights(self, setups: list, view: View, b: FrameBuffers, fs: FrameSettings, last, ops: list,
+                       launched: set = frozenset()) -> list:
+        """Each seen light's launches into ``b`` appended to ``ops`` (the replay path), but for the
+        lights already ``launched`` this frame; their LightStats."""
         light_stats = []
         for i, setup in enumerate(setups):
             if setup is None:
                 continue
-            x0, y0, x1, y1 = setup.rect
-            inputs = self._light_inputs(setup, view, b, self._no_counts)
-            ops.append(self._replay.record(("light", i), (view, setup, b), setup.kernel,
-                                           setup.launch_rows * (x1 - x0), inputs,
-                                           block_dim=self.options.cuda_block_dim if self.device.is_cuda else None))
-            if setup.n_chunks > 1 and i != last:
-                ops.append(self._replay.record(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0),
-                                               self._sums_inputs(setup, b)))
+            if i not in launched:
+                ops += self._light_ops(i, setup, view, b, last)
             light_stats.append(self._light_stats(setup, fs))
         return light_stats
+
+    def _light_ops(self, i: int, setup: LightSetup, view: View, b: FrameBuffers, last) -> list:
+        """Light ``i``'s recorded launches into ``b``: its planes, and the sum of its chunks unless
+        it is the frame's ``last`` light, whose chunks the composite sums (see _folded)."""
+        x0, y0, x1, y1 = setup.rect
+        ops = [self._replay.record(("light", i), (view, setup, b), setup.kernel, setup.launch_rows * (x1 - x0),
+                                   self._light_inputs(setup, view, b, self._no_counts),
+                                   block_dim=self.options.cuda_block_dim if self.device.is_cuda else None)]
+        if setup.n_chunks > 1 and i != last:
+            ops.append(self._replay.record(("sums", i), (setup, b), add_partials, (y1 - y0, x1 - x0),
+                                           self._sums_inputs(setup, b)))
+        return ops
 
     def _record_listed(self, ms: Multisample, setups: list, view: View, b: FrameBuffers, fs: FrameSettings,
                        traced: bool, ops: list) -> list:
