@@ -271,3 +271,33 @@ def test_integer_falloff_far_side_is_within_a_few_ulps(n):
     got = evaluate(light, P, "fp32").astype(np.float64)
     assert np.all(want > 0)
     assert np.max(np.abs(got / want - 1.0)) < 8 * 2.0**-24
+
+
+def test_light_params_kept_by_their_constants_equal_params_made_anew():
+    """to_params keeps the struct fields made from a light's constants by their exact values (a
+    light that only moves has the same ones every frame). For every default light, moved, in each
+    precision, the struct equals one made with nothing kept; a constant that differs only in the
+    sign of a zero is not taken from the other's."""
+    import fogvol.uberlight.params as P
+    from fogvol.uberlight import light_constants, to_params
+    from conftest import DEFAULT_SCENES, scene_path
+
+    def fields(p):
+        return {k: str(getattr(p, k)) for k in P.LightParams.vars if not k.startswith(("cookie", "noise", "shadow",
+                                                                                         "blockers"))}
+
+    lights = [L for n in DEFAULT_SCENES for L in fv.load_scene(scene_path(n)).lights]
+    for light in lights:
+        for precision in ("fp32", "fp24", "fp16"):
+            F = features_of(light, precision, "nearest")
+            for step in range(3):
+                moved = light.replace(position=tuple(np.add(light.position, (0.1 * step, 0.0, 0.0))))
+                lc = light_constants(moved, F)
+                kept = to_params(moved, lc, "cpu")
+                P._FIELDS.clear()
+                assert fields(kept) == fields(to_params(moved, lc, "cpu")), (light.type, precision)
+    spot = next(L for L in lights if L.type == "spot")
+    F = features_of(spot, "fp32", "nearest")
+    pos, neg = (to_params(spot.replace(shearx=z), light_constants(spot.replace(shearx=z), F), "cpu")
+                for z in (0.0, -0.0))
+    assert not np.signbit(pos.shear[0]) and np.signbit(neg.shear[0])

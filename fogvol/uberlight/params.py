@@ -98,14 +98,8 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     p.shadow_nearest = int(light.shadow.filter == "nearest")
     p.nblockers = len(lc.blockers)
     p.shadow_black = int(max(light.shadowcolor) == 0.0)
-    for k, v in shader_constants(lc).items():
-        setattr(p, k, _wp_value(v))
-    interp = {k: v for k, v in lc.interp.items() if not isinstance(v, int)}
-    for k, v in lc.interp.items():
-        if isinstance(v, int):
-            setattr(p, k, v)
-    for k, v in rounded_values(interp, "fp32", "nearest").items():  # the interpolators: fp32
-        setattr(p, k, _wp_value(v))
+    for k, v in _constant_fields(lc):
+        setattr(p, k, v)
     tex = lc.textures
     p.cookie = _upload(tex["cookie"], wp.vec3, device, cache)
     p.noise = _upload(tex["noise"], float, device, cache)
@@ -142,6 +136,40 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
         p.blockers = _kept(("no blockers", str(device)), cache,
                            lambda: wp.array([BlockerParams()], dtype=BlockerParams, device=device))
     return p
+
+
+_FIELDS: dict = {}  # the fields' values by the constants they are made from
+
+
+def _constant_fields(lc: LightConstants) -> list:
+    """(field, value) of the shader constants (rounded to the shader's precision) and of the
+    interpolators (fp32, or ints), as the struct takes them. Kept by the constants' values: a
+    light that only moves has the same ones every frame, and rounding and converting them is
+    most of to_params."""
+    f = lc.features
+    key = (f.precision, f.rounding, _exact_key(lc.values), _exact_key(lc.interp))
+    hit = _FIELDS.get(key)
+    if hit is None:
+        hit = [(k, _wp_value(v)) for k, v in shader_constants(lc).items()]
+        interp = {k: v for k, v in lc.interp.items() if not isinstance(v, int)}
+        hit += [(k, v) for k, v in lc.interp.items() if isinstance(v, int)]
+        hit += [(k, _wp_value(v)) for k, v in rounded_values(interp, "fp32", "nearest").items()]
+        if len(_FIELDS) > 256:
+            _FIELDS.clear()
+        _FIELDS[key] = hit
+    return hit
+
+
+def _exact_key(values: dict) -> tuple:
+    """The names, types and exact bits of ``values`` (numbers or sequences of them): -0.0 and
+    0.0, equal as floats, are different constants, and an int field is set as an int."""
+    flat = []
+    for v in values.values():
+        if isinstance(v, (tuple, list, np.ndarray)):
+            flat.extend(np.ravel(v).tolist() if isinstance(v, np.ndarray) else v)
+        else:
+            flat.append(v)
+    return tuple((k, type(v)) for k, v in values.items()), np.array(flat, dtype=np.float64).tobytes()
 
 
 def _kept(key, cache: dict | None, make):
