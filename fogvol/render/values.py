@@ -50,8 +50,23 @@ def make_split(width: int, rows: int) -> Split:
     return sp
 
 
+_MEDIUM: dict = {}  # medium_constants by the exact values they are made from
+
+
 def medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:
-    """The medium's shader constants for one light (rounded to the shader precision)."""
+    """The medium's shader constants for one light (rounded to the shader precision); kept by the
+    exact bits of what they depend on (a moving light's frame needs them every frame)."""
+    key = (precision, rounding) + tuple(float(x).hex() for x in (medium.sigma_t, medium.sigma_s, medium.g,
+                                                                  light.shearx, light.sheary))
+    hit = _MEDIUM.get(key)
+    if hit is None:
+        if len(_MEDIUM) > 256:
+            _MEDIUM.clear()
+        hit = _MEDIUM[key] = _medium_constants(medium, light, precision, rounding)
+    return hit
+
+
+def _medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:
     rnd = lambda x: float(round_to(np.float64(x), precision, rounding))  # noqa: E731
     g = medium.g
     pdir = np.array([light.shearx, light.sheary, 1.0])
@@ -72,15 +87,16 @@ def light_frame(light: Uberlight, cam: Camera, fp: PL.LightFootprint, ps: PL.Pla
     """A light's frame for the plane kernel: its placement seen from the camera, its clip planes,
     its planes' spacing, the medium's constants and the shadow map's footprint (``sm`` or None)."""
     fr = LightFrame()
-    m = PL.light_to_camera(light, cam)
-    r = m[:3, :3]
-    fr.origin = wp.vec3(*m[:3, 3])
-    fr.dir_f = wp.vec3(*(-r[:, 2]))
-    fr.dir_x = wp.vec3(*r[:, 0])
-    fr.dir_y = wp.vec3(*r[:, 1])
-    fr.to_light = wp.mat33(*light.to_light[:3, :3].astype(np.float32).ravel())
-    for i in range(6):
-        setattr(fr, f"clip{i}", wp.vec4(*fp.halfspaces[i]))
+    to_light = light.to_light
+    m = to_light @ cam.to_world  # PL.light_to_camera
+    r = m[:3, :3].T.tolist()  # (Python floats: Warp converts them faster than NumPy's)
+    fr.origin = wp.vec3(*m[:3, 3].tolist())
+    fr.dir_f = wp.vec3(-r[2][0], -r[2][1], -r[2][2])
+    fr.dir_x = wp.vec3(*r[0])
+    fr.dir_y = wp.vec3(*r[1])
+    fr.to_light = wp.mat33(*to_light[:3, :3].astype(np.float32).ravel().tolist())
+    for i, h in enumerate(fp.halfspaces.tolist()):
+        setattr(fr, f"clip{i}", wp.vec4(*h))
     fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
     fr.inv_spacing = float(np.float32(1.0) / np.float32(ps.spacing))
     fr.jitter = int(jitter)
