@@ -26,11 +26,22 @@ def test_public_names_and_the_callable_render_module():
     (dict(planes=2.5), "planes"), (dict(precision="fp8"), "precision"), (dict(jitter="yes"), "jitter"),
     (dict(placement="random"), "placement"), (dict(rounding="up"), "rounding"), (dict(stats=1), "stats")])
 def test_render_arguments_are_checked_as_the_scene_file_is(kwargs, field):
+    """Every frame's arguments are checked, though a Renderer keeps the last frame's settings: a
+    frame before, with arguments of equal value (stats=True for stats=1), changes nothing."""
     R = Renderer(small(fv.load_scene(scene_path("stage_spot")), 16, 9))
+    R.render(planes=8, stats=True)
     with pytest.raises(fv.FogvolError) as e:
         R.render(**kwargs)
     assert e.value.field == f"Renderer.render({field})"
     assert "\n" not in str(e.value)
+
+
+def test_a_render_table_changed_in_place_takes_effect():
+    sc = small(fv.load_scene(scene_path("stage_spot")), 16, 9)
+    R = Renderer(sc)
+    assert R.render().lights[0].planes == sc.render.planes
+    sc.render.planes = 12
+    assert R.render().lights[0].planes == 12
 
 
 def test_options_are_checked():

@@ -70,6 +70,7 @@ class Renderer:
         self._setup_cache = Kept(8)
         self._view_cache = None
         self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
+        self._settings_kept = None  # (key, FrameSettings) of the last frame (see _settings)
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
                             table=wp.zeros(1, dtype=wp.vec4i, device=dev), rows=wp.zeros(1, dtype=int, device=dev),
@@ -246,9 +247,23 @@ class Renderer:
 
     def _settings(self, stats=False, full=False, **given) -> FrameSettings:
         """The frame's settings: the scene's [render] table overridden by render()'s arguments
-        ``given`` (None: the table's), which are validated exactly as the table is."""
+        ``given`` (None: the table's), which are validated exactly as the table is; kept for the
+        last table and arguments (by key, type and value), so a sequence's frames validate once."""
+        given = {k: v for k, v in given.items() if v is not None}
         try:
-            rs = self.scene.render.replace(**{k: v for k, v in given.items() if v is not None})
+            key = (self.keys(self.scene.render), tuple((k, type(v), v) for k, v in given.items()),
+                   type(stats), stats, type(full), full)
+            if self._settings_kept is not None and self._settings_kept[0] == key:
+                return self._settings_kept[1]
+        except TypeError:  # an argument that does not hash: validated, and refused, below
+            key = None
+        fs = self._validated_settings(stats, full, given)
+        self._settings_kept = (key, fs) if key is not None else None
+        return fs
+
+    def _validated_settings(self, stats, full, given: dict) -> FrameSettings:
+        try:
+            rs = self.scene.render.replace(**given)
             stats, full = boolean("stats", stats), boolean("full", full)
         except FieldError as e:
             raise FogvolError(e.reason, field=f"Renderer.render({e.field})", value=e.value) from None
