@@ -29,7 +29,8 @@ def test_render_arguments_are_checked_as_the_scene_file_is(kwargs, field):
     """Every frame's arguments are checked, though a Renderer keeps the last frame's settings: a
     frame before, with arguments of equal value (stats=True for stats=1), changes nothing."""
     R = Renderer(small(fv.load_scene(scene_path("stage_spot")), 16, 9))
-    R.render(planes=8, stats=True)
+    good = dict(planes=8, precision="fp32", jitter=True, placement="auto", rounding="nearest", stats=True)
+    R.render(**{k: good[k] for k in kwargs})
     with pytest.raises(fv.FogvolError) as e:
         R.render(**kwargs)
     assert e.value.field == f"Renderer.render({field})"
