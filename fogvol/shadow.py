@@ -212,7 +212,7 @@ def build_shadow_map(light: Uberlight, mesh, device, keep_host: bool = False,
         raster_map(light, mesh, depth, bands)
     else:
         m = np.asarray(light.to_world, dtype=np.float32)
-        args = [mesh.id, wp.mat44(*m.ravel()), mode, box, wp.vec2(light.shearx, light.sheary)]
+        args = [mesh.id, wp.mat44(*m.ravel().tolist()), mode, box, wp.vec2(light.shearx, light.sheary)]
         _in_bands(_render_map, (faces, res, res), args, device, bands, tail=[depth])
     host = depth.numpy() if keep_host else None
     return ShadowMapData(depth=host, device_depth=depth, mapping=mapping, resolution=res,
