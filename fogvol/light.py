@@ -175,12 +175,26 @@ class Uberlight:
 
     @property
     def to_light(self) -> np.ndarray:
-        return np.linalg.inv(self.to_world)
+        return _inverse(self.to_world)
 
     def replace(self, **changes) -> "Uberlight":
         keep = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         keep.update(changes)
         return Uberlight(**keep)
+
+
+_INVERSES: dict = {}  # by the matrix's bytes: a moving light's frame inverts its matrix more than once
+
+
+def _inverse(m: np.ndarray) -> np.ndarray:
+    key = m.tobytes()
+    hit = _INVERSES.get(key)
+    if hit is None:
+        if len(_INVERSES) > 64:
+            _INVERSES.clear()
+        hit = _INVERSES[key] = np.linalg.inv(m)
+        hit.flags.writeable = False  # shared by every caller
+    return hit
 
 
 def _cookie_array(a: np.ndarray) -> np.ndarray:

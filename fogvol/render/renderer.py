@@ -330,13 +330,15 @@ class Renderer:
         whose chunks the composite sums (a small light's cost on a GPU is mostly fixed: this saves
         it a launch)."""
         rs, sigma_t = self.scene.render, float(self.scene.medium.sigma_t)
-        bg = wp.vec3(*rs.background)
-        fold = [self._unused["partial"], self._unused["rows"], wp.vec4i(0)]
-        if folded is not None:
-            fx0, fy0, fx1, fy1 = folded.rect
-            fold = [folded.partial, folded.row_chunks, wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
-        return lambda ox=0, oy=0, band=0, rows=0: [view, ox, oy, bg, sigma_t, buf.fog, buf.surf, buf.depth,
-                                                   buf.beauty] + fold
+
+        def inputs(ox=0, oy=0, band=0, rows=0):  # (made when a launch is recorded, not every frame)
+            fold = [self._unused["partial"], self._unused["rows"], wp.vec4i(0)]
+            if folded is not None:
+                fx0, fy0, fx1, fy1 = folded.rect
+                fold = [folded.partial, folded.row_chunks, wp.vec4i(fx0, fy0, fx1 - fx0, fy1 - fy0)]
+            return [view, ox, oy, wp.vec3(*rs.background), sigma_t, buf.fog, buf.surf, buf.depth, buf.beauty] + fold
+
+        return inputs
 
     @staticmethod
     def _folded(setups: list) -> int | None:
