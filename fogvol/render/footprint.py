@@ -13,6 +13,7 @@ import math
 import warp as wp
 
 from .. import planes as PL
+from ..kcache import load
 
 _F = wp.float64
 
@@ -84,12 +85,14 @@ class Footprints:
 
     def __init__(self):
         self._kept = None  # (key, h, the numpy view of h, out's numpy view, the recorded launch)
+        self.compile_seconds = 0.0  # spent compiling the kernel in the last call (once per machine)
 
     def _launch(self, n: int, cam):
         ty = cam.tan_half_fov
         tx = ty * cam.width / cam.height
         key = (n, tx, ty, cam.width, cam.height)
         if self._kept is None or self._kept[0] != key:
+            self.compile_seconds = load(_footprints, wp.get_device("cpu"), None, "the lights' footprints")
             h = wp.empty((n, 12, 4), dtype=wp.float64, device="cpu")
             out = wp.empty((n, 7), dtype=wp.float64, device="cpu")
             cmd = wp.launch(_footprints, dim=n, inputs=[h, tx, ty, float(cam.width), float(cam.height), out],
@@ -98,6 +101,7 @@ class Footprints:
         return self._kept[2:]
 
     def __call__(self, lights: list, cam) -> list:
+        self.compile_seconds = 0.0
         if not lights:
             return []
         h, out, cmd = self._launch(len(lights), cam)

@@ -288,6 +288,7 @@ class Renderer:
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device,
                                   rows_up_to=chunked_up_to(self.options, self.device), footprints=self._footprints)
+            self._compile_seconds += self._footprints.compile_seconds
             if after_place is not None:
                 after_place({i: self._setup_cache.get(k) for i, k in enumerate(full_keys) if i not in missing},
                             {i for i, p in zip(missing, placed) if p.planes is not None})
