@@ -5,10 +5,12 @@ millimetre a frame, against repeats of one frame.
                                    [--frames 40] [--profile PATH]
 
 Prints the medians of a moving frame (set_scene and the render call's host time, and the time
-until the device is idle; the moved scenes are built beforehand) and of a static one; the pieces a moving frame adds, timed alone (its shadow
-map, with and without its bounds); on a GPU, whether a set-up's small upload waits for the
-kernels queued before it; and the functions a profiler finds most time in over the moving
-frames (host time: a wait for the device shows as time in a synchronizing call).
+until the device is idle; the moved scenes are built beforehand) and of a static one; the pieces
+a moving frame adds, timed alone (its shadow map, with and without its bounds); on a GPU,
+whether a set-up's small upload waits for the kernels queued before it; the frame's host time by
+stage; on a GPU, the moved frames' images against the CPU's; and the functions a profiler finds
+most time in over the moving frames (host time: a wait for the device shows as time in a
+synchronizing call).
 """
 
 from __future__ import annotations
@@ -166,6 +168,21 @@ def main():
     for name, ms in stage_times(whole, args.frames).items():
         stages.row(name, f"{ms:.3f}")
     stages.row("the frame (until idle)", f"{statistics.median(frame_ms) * 1e3:.3f}")
+
+    if dev.is_cuda:  # the moved frames' images against the CPU's, on the path timed above
+        from fogvol.reference import relative_rmse
+
+        small = sc.replace(camera=sc.camera.replace(resolution=(320, 180)))
+        gpu, cpu = Renderer(small, device=args.device), Renderer(small, device="cpu")
+        check = Table(["moved frame", "beauty vs CPU (rel. RMSE)", "fog vs CPU"], title="320x180 / 64 planes")
+        for i in range(4):
+            scene = moved_light(small, 40 * i)
+            gpu.set_scene(scene)
+            cpu.set_scene(scene)
+            a, b = gpu.render(planes=64), cpu.render(planes=64)
+            check.row(str(i), f"{relative_rmse(a.beauty, b.beauty):.1e}", f"{relative_rmse(a.fog, b.fog):.1e}")
+        gpu.close()
+        cpu.close()
 
     prof = cProfile.Profile()
     prof.enable()
