@@ -61,8 +61,8 @@ def polyhedron_vertices(h: np.ndarray) -> np.ndarray:
     """Vertices of the bounded convex polyhedron {p: h . (p, 1) <= 0} (rows of h normalised).
 
     Each triple of planes n . p = -d meets at p = -(d_i n_j x n_k + d_j n_k x n_i + d_k n_i x n_j)
-    / (n_i . n_j x n_k) (Cramer's rule, from the pairs' cross products): a moving light's
-    footprint is made every frame, and 220 small solves cost more than the frame's launches."""
+    / (n_i . n_j x n_k) (Cramer's rule, from the pairs' cross products), as the renderer's
+    footprint kernel (fogvol.render.footprint) computes it; this is its reference."""
     n = len(h)
     if n not in _TRIPLES:
         _TRIPLES[n] = np.array(list(itertools.combinations(range(n), 3))).T
