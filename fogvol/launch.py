@@ -29,7 +29,7 @@ def default_threads() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-# A launch's work on one CPU core, roughly (ns; a 2-core Zen 3, docs/performance.md "Bands"): a
+# A launch's work on one CPU core, roughly (ns; a 2-core Zen 3, docs/performance.md, min_band_ns): a
 # light's plane kernel per pixel of its scissor and per plane; the composite, the primary rays and
 # a split frame's resolve per pixel (the resolve per surface sample). A band's own launch costs
 # 0.15-0.2 ms of Python under the GIL, so a small launch split into many bands runs slower than
