@@ -11,6 +11,7 @@ whose centre ray meets the plane inside the volume.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,13 +114,26 @@ def footprint(light: Uberlight, cam: Camera) -> LightFootprint:
     sy = verts[:, 1] / np.maximum(depth, 1e-300) / ty
     px = (sx + 1.0) * 0.5 * cam.width
     py = (1.0 - sy) * 0.5 * cam.height
-    x0 = int(np.clip(np.floor(px.min()) - 1, 0, cam.width))
-    x1 = int(np.clip(np.ceil(px.max()) + 1, 0, cam.width))
-    y0 = int(np.clip(np.floor(py.min()) - 1, 0, cam.height))
-    y1 = int(np.clip(np.ceil(py.max()) + 1, 0, cam.height))
-    zn, zf = max(float(depth.min()), cam.near), min(float(depth.max()), cam.far)
-    visible = x1 > x0 and y1 > y0 and zf > zn
-    return LightFootprint(h, zn, zf, (x0, y0, x1, y1), visible)
+    return footprint_of(h, cam, float(depth.min()), float(depth.max()), float(px.min()), float(px.max()),
+                        float(py.min()), float(py.max()))
+
+
+def footprint_of(h: np.ndarray, cam: Camera, z0: float, z1: float, px0: float, px1: float, py0: float,
+                 py1: float) -> LightFootprint:
+    """The footprint of a light volume (half-spaces ``h``) whose clipped vertices span view depths
+    [z0, z1] and pixel coordinates [px0, px1] x [py0, py1]: a scissor one pixel wider on each
+    side, clipped to the image (fogvol.render.footprint's kernel finds the same extents)."""
+    def clip(v, hi):  # (clamped before rounding: a vertex near the eye plane can lie far off screen)
+        return min(max(v, 0), hi)
+
+    W, H = cam.width, cam.height
+    x0, x1 = (min(max(v, -2.0), W + 2.0) for v in (px0, px1))
+    y0, y1 = (min(max(v, -2.0), H + 2.0) for v in (py0, py1))
+    rect = (clip(math.floor(x0) - 1, W), clip(math.floor(y0) - 1, H), clip(math.ceil(x1) + 1, W),
+            clip(math.ceil(y1) + 1, H))
+    zn, zf = max(z0, cam.near), min(z1, cam.far)
+    visible = rect[2] > rect[0] and rect[3] > rect[1] and zf > zn
+    return LightFootprint(h, zn, zf, rect, visible)
 
 
 @dataclass

@@ -8,8 +8,6 @@ costs one launch; tests/test_reference.py holds it to the reference's rectangles
 
 from __future__ import annotations
 
-import math
-
 import warp as wp
 
 from .. import planes as PL
@@ -74,10 +72,6 @@ def _footprints(h: wp.array3d(dtype=wp.float64), tx: wp.float64, ty: wp.float64,
     out[light, 6] = ymax
 
 
-def _clip(v: int, hi: int) -> int:
-    return min(max(v, 0), hi)
-
-
 class Footprints:
     """PL.footprint of each of a frame's lights from one launch on the CPU, its buffers and
     recorded launch kept for the light count and camera of the last call (a Renderer owns one:
@@ -109,15 +103,5 @@ class Footprints:
         h[:, :6] = hs
         h[:, 6:] = PL.camera_halfspaces(cam)
         cmd.launch()
-        result = []
-        for x, row in zip(hs, out.tolist()):
-            count, z0, z1, px0, px1, py0, py1 = row
-            if count == 0:
-                result.append(PL.LightFootprint(x, 0.0, 0.0, (0, 0, 0, 0), False))
-                continue
-            rect = (_clip(math.floor(px0) - 1, cam.width), _clip(math.floor(py0) - 1, cam.height),
-                    _clip(math.ceil(px1) + 1, cam.width), _clip(math.ceil(py1) + 1, cam.height))
-            zn, zf = max(z0, cam.near), min(z1, cam.far)
-            visible = rect[2] > rect[0] and rect[3] > rect[1] and zf > zn
-            result.append(PL.LightFootprint(x, zn, zf, rect, visible))
-        return result
+        return [PL.footprint_of(x, cam, *row[1:]) if row[0] else PL.LightFootprint(x, 0.0, 0.0, (0, 0, 0, 0), False)
+                for x, row in zip(hs, out.tolist())]
