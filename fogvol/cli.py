@@ -88,8 +88,6 @@ def _apply_overrides(scene, args):
         v = getattr(args, key, None)
         if v is not None:
             rs[key] = v
-    if getattr(args, "jitter", False):
-        rs["jitter"] = True
     if rs:
         try:
             scene = scene.replace(render=scene.render.replace(**rs))
@@ -102,7 +100,7 @@ def _frame_options(args, scene):
     from .sequence import FrameOptions, parse_layers
     from .sequence.frames import RENDER_OVERRIDES
 
-    return FrameOptions(**{k: getattr(args, k) for k in RENDER_OVERRIDES}, jitter=args.jitter, full=args.full_kernel,
+    return FrameOptions(**{k: getattr(args, k) for k in RENDER_OVERRIDES}, full=args.full_kernel,
                         resolution=scene.camera.resolution if args.resolution else None,
                         device=_device(args.device), threads=args.threads, layers=parse_layers(args.layers, args.half),
                         compression=args.compression, exposure=args.exposure)
@@ -278,7 +276,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--device", default="cpu", help="Warp device: cpu or cuda:0 (default cpu)")
     r.add_argument("--precision", choices=("fp32", "fp24", "fp16"), help="shader precision")
     r.add_argument("--rounding", choices=("nearest", "truncate"), help="fp24/fp16 rounding mode")
-    r.add_argument("--jitter", action="store_true", help="interleaved per-pixel plane offsets")
+    r.add_argument("--jitter", action=argparse.BooleanOptionalAction, default=None,
+                   help="interleaved per-pixel plane offsets, or --no-jitter: every pixel's planes at one "
+                   "depth, which shows slab staircases (default: the scene's [render] jitter, on unless set)")
     r.add_argument("--no-exact-slabs", dest="exact_slabs", action="store_false", default=None,
                    help="point-sample every slab (no exact inverse-square falloff of radial lights)")
     r.add_argument("--shadow-samples", type=int, help="N > 1: a slab a shadow edge crosses takes N shadow lookups")
@@ -332,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--pipes", type=int, default=8, help="pixel pipelines (default 8, R300)")
     c.add_argument("--clock-mhz", type=float, default=325.0, help="core clock (default 325, Radeon 9700 Pro)")
     c.add_argument("--device", default="cpu", help="Warp device that places the planes: cpu or cuda:0 (default cpu)")
-    c.set_defaults(func=cmd_cost, rounding=None, jitter=False)
+    c.set_defaults(func=cmd_cost, rounding=None, jitter=None)
     return p
 
 

@@ -269,7 +269,7 @@ class RenderSettings:
     planes: int = 128
     precision: str = "fp32"  # "fp32", "fp24" (s16e7, the R3x0 pixel pipe) or "fp16"
     rounding: str = "nearest"  # fp24/fp16 rounding: "nearest" (ties to even) or "truncate"
-    jitter: bool = False  # per-pixel interleaved plane offsets (trades banding for fine noise)
+    jitter: bool = True  # per-pixel interleaved plane offsets: slab staircases become a fine dither
     placement: str = "auto"  # "uniform", "equiangular" (planes crowd at the light) or "auto" (per light)
     exact_slabs: bool = True  # slabs integrate a radial light's inverse-square falloff exactly (docs/model.md)
     shadow_samples: int = 1  # N > 1: a slab a shadow edge crosses takes the mean of N unoccluded fractions

@@ -1,5 +1,6 @@
 """The golden images: every default scene's layers at 160x90 on the CPU, fp32 and fp24, one
-thread per pixel and with each pixel's planes split over three threads. Their SHA-256 hashes
+thread per pixel and with each pixel's planes split over three threads, with uniform planes and
+with interleaved offsets (jitter, the default). Their SHA-256 hashes
 (and coarse block means, for a CPU whose compiled kernels round differently) are recorded in
 tests/data/golden_160x90.json by ``python tests/golden.py --record``; test_golden_images.py
 renders them again and compares. A change that is meant to leave images alone (a refactor)
@@ -27,11 +28,12 @@ def cases():
     for name in SCENES:
         for precision in ("fp32", "fp24"):
             for chunks in (None, 3):
-                yield name, precision, chunks
+                for jitter in (False, True):
+                    yield name, precision, chunks, jitter
 
 
-def case_id(name, precision, chunks) -> str:
-    return f"{name}-{precision}-{'chunked' if chunks else 'plain'}"
+def case_id(name, precision, chunks, jitter) -> str:
+    return f"{name}-{precision}-{'chunked' if chunks else 'plain'}" + ("-jittered" if jitter else "")
 
 
 def scene_for(name: str):
@@ -43,12 +45,12 @@ def scene_for(name: str):
     return sc.replace(camera=sc.camera.replace(resolution=(160, 90)))
 
 
-def render_case(name, precision, chunks) -> dict:
+def render_case(name, precision, chunks, jitter) -> dict:
     from fogvol import Renderer, RenderOptions
 
     R = Renderer(scene_for(name), device="cpu", threads=1, options=RenderOptions(plane_chunks=chunks))
     try:
-        res = R.render(planes=PLANES, precision=precision)
+        res = R.render(planes=PLANES, precision=precision, jitter=jitter)
     finally:
         R.close()
     return {k: np.ascontiguousarray(getattr(res, k), dtype=np.float32) for k in LAYERS}

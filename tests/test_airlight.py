@@ -55,19 +55,25 @@ def test_renderer_within_one_percent_at_256_planes(cfg):
 
 
 @pytest.mark.parametrize("far, planes", [(100.0, 32), (1000.0, 64)])
-def test_omni_beside_the_rays_converges_with_every_doubling(far, planes):
+@pytest.mark.parametrize("jitter", [False, True], ids=["uniform", "jittered"])
+def test_omni_beside_the_rays_converges_with_every_doubling(far, planes, jitter):
     sc = beside_the_rays(far)
     truth = airlight_image(sc)
     mask = away_from_light(sc, 2.0)
     R = Renderer(sc)
     away, every = [], []
-    for n in (16, 32, 64, 128, 256):
-        fog = R.render(planes=n).fog
+    counts = (16, 32, 64, 128, 256)
+    for n in counts:
+        fog = R.render(planes=n, jitter=jitter).fog
         away.append(relative_rmse(fog[mask], truth[mask]))
         every.append(relative_rmse(fog, truth))
     assert all(b < a for a, b in zip(away, away[1:])), away
-    assert all(b < a for a, b in zip(every, every[1:])), every  # near the light's image too
-    assert away[[16, 32, 64, 128, 256].index(planes)] <= 0.01
+    # near the light's image too; a jittered frame's pixel there keeps its own offset at every
+    # count (one quadrature point, not a mean over offsets), so its error falls over every
+    # quadrupling but not always over a doubling (0.05% to 0.07% at 128 to 256 planes)
+    step = 2 if jitter else 1
+    assert all(b < a for a, b in zip(every, every[step:])), every
+    assert away[counts.index(planes)] <= 0.01
 
 
 def test_midpoint_slabs_miss_the_peak():

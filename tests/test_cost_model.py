@@ -14,7 +14,11 @@ from conftest import DEFAULT_SCENES, run_cli, scene_path, small
 
 @pytest.mark.parametrize("name", DEFAULT_SCENES)
 def test_model_fill_matches_the_fragments_the_renderer_shades(name):
+    # uniform planes: the renderer's counters are then the planes' polygons as hardware rasterizes
+    # them (interleaved offsets move each pixel's samples, not the polygons, so its own counts
+    # differ by a plane where a shifted sample crosses a surface or the light volume's faces)
     sc = small(fv.load_scene(scene_path(name)), 160, 90)
+    sc = sc.replace(render=sc.render.replace(jitter=False))
     fc = scene_cost(sc, planes=48)
     r = Renderer(sc).render(planes=48, stats=True)
     assert len(fc.lights) == len(r.lights)

@@ -54,9 +54,8 @@ def channels_of(layers: tuple) -> dict:
     return {c: layer.half for layer in layers for c in LAYERS[layer.name]}
 
 
-# the [render] fields a run may override (FrameOptions, the command line), besides jitter, which
-# an option can only switch on
-RENDER_OVERRIDES = ("planes", "precision", "rounding", "exact_slabs", "shadow_samples", "fog_scale", "aa")
+# the [render] fields a run may override (FrameOptions, the command line)
+RENDER_OVERRIDES = ("planes", "precision", "rounding", "jitter", "exact_slabs", "shadow_samples", "fog_scale", "aa")
 
 
 @dataclass(frozen=True)
@@ -66,7 +65,7 @@ class FrameOptions:
     planes: int | None = None
     precision: str | None = None
     rounding: str | None = None
-    jitter: bool = False
+    jitter: bool | None = None
     exact_slabs: bool | None = None
     shadow_samples: int | None = None
     fog_scale: float | None = None
@@ -82,10 +81,7 @@ class FrameOptions:
 
     def render_overrides(self) -> dict:
         """The [render] fields these options set (Renderer.render's arguments)."""
-        out = {k: getattr(self, k) for k in RENDER_OVERRIDES if getattr(self, k) is not None}
-        if self.jitter:
-            out["jitter"] = True
-        return out
+        return {k: getattr(self, k) for k in RENDER_OVERRIDES if getattr(self, k) is not None}
 
     def replace(self, **changes) -> "FrameOptions":
         import dataclasses
@@ -163,7 +159,7 @@ def sequence_key(scene_path: str, scene, opts: FrameOptions) -> str:
     h = hashlib.sha256()
     for path in [scene_path] + scene.files():
         h.update(f"{os.path.basename(path)}:{_file_digest(path)};".encode())
-    settings = {k: getattr(rs, k) for k in RENDER_OVERRIDES + ("jitter", "placement")}
+    settings = {k: getattr(rs, k) for k in RENDER_OVERRIDES + ("placement",)}
     settings.update(resolution=res, full=opts.full, layers=[(layer.name, layer.half) for layer in opts.layers],
                     version=__version__)
     h.update(repr(sorted(settings.items())).encode())
