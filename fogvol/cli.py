@@ -322,6 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--resolution", help="WxH, overrides the scene's camera resolution")
     c.add_argument("--precision", choices=("fp32", "fp24", "fp16"),
                    help="shader precision (default: the scene's)")
+    c.add_argument("--jitter", action=argparse.BooleanOptionalAction, default=None,
+                   help="interleaved planes: each plane drawn into 16 sub-images at their offsets, then gathered "
+                   "(default: the scene's [render] jitter)")
     c.add_argument("--no-exact-slabs", dest="exact_slabs", action="store_false", default=None,
                    help="cost every plane with the point-sampled listing")
     c.add_argument("--shadow-samples", type=int, help="N > 1: cost the listing with N shadow samples a slab")
@@ -332,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--pipes", type=int, default=8, help="pixel pipelines (default 8, R300)")
     c.add_argument("--clock-mhz", type=float, default=325.0, help="core clock (default 325, Radeon 9700 Pro)")
     c.add_argument("--device", default="cpu", help="Warp device that places the planes: cpu or cuda:0 (default cpu)")
-    c.set_defaults(func=cmd_cost, rounding=None, jitter=None)
+    c.set_defaults(func=cmd_cost, rounding=None)
     return p
 
 

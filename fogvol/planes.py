@@ -258,3 +258,11 @@ def rasterize_rows(poly2: np.ndarray, width: int, height: int):
     last = np.minimum(np.floor(hi - 0.5), width - 1)
     rows = np.nonzero((last >= first) & np.isfinite(lo))[0]
     return rows, first[rows].astype(int), last[rows].astype(int)
+
+
+def interleaved_offset(x, y):
+    """The plane offset j of pixel (x, y) with interleaved planes: the 4x4 Bayer matrix's entries
+    (k + 1/2) / 16 (fogvol.render.device.interleaved, which the kernels use); 1/2 is uniform."""
+    x, y = np.asarray(x, np.int64), np.asarray(y, np.int64)
+    x0, x1, y0, y1 = x & 1, (x >> 1) & 1, y & 1, (y >> 1) & 1
+    return (8 * (x0 ^ y0) + 4 * y0 + 2 * (x1 ^ y1) + y1 + 0.5) / 16.0

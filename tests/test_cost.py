@@ -368,7 +368,7 @@ def test_fogvol_cost_reads_as_one_screen(capsys):
     text = capsys.readouterr().out
     assert "fp32" in text.splitlines()[0]  # the precision the scene renders in
     assert "does not fit: 105 arithmetic slots (ps_2_0 allows 64)" in text and "2 passes" in text
-    assert "ms per frame" in text and "plane " not in text and len(text.splitlines()) < 15
+    assert "ms per frame" in text and "plane " not in text and len(text.splitlines()) <= 16
     assert main(["cost", "scenes/stage_spot.toml", "--per-plane", "--planes", "16"]) == 0
     table = capsys.readouterr().out
     assert sum(1 for ln in table.splitlines() if len(ln.split()) == 9 and ln.split()[0].isdigit()) == 16

@@ -12,13 +12,13 @@ from fogvol.render import Renderer
 from conftest import DEFAULT_SCENES, run_cli, scene_path, small
 
 
+@pytest.mark.parametrize("jitter", [False, True], ids=["uniform", "interleaved"])
 @pytest.mark.parametrize("name", DEFAULT_SCENES)
-def test_model_fill_matches_the_fragments_the_renderer_shades(name):
-    # uniform planes: the renderer's counters are then the planes' polygons as hardware rasterizes
-    # them (interleaved offsets move each pixel's samples, not the polygons, so its own counts
-    # differ by a plane where a shifted sample crosses a surface or the light volume's faces)
+def test_model_fill_matches_the_fragments_the_renderer_shades(name, jitter):
+    # interleaved: each plane's 16 shifted copies, one per sub-image of pixels, against the
+    # renderer's per-pixel offsets
     sc = small(fv.load_scene(scene_path(name)), 160, 90)
-    sc = sc.replace(render=sc.render.replace(jitter=False))
+    sc = sc.replace(render=sc.render.replace(jitter=jitter))
     fc = scene_cost(sc, planes=48)
     r = Renderer(sc).render(planes=48, stats=True)
     assert len(fc.lights) == len(r.lights)
@@ -45,7 +45,9 @@ def test_frame_time_formula_and_the_published_fill_rate():
     lc = fc.lights[0]
     assert lc.counts["fits_ps20"] and lc.split is None
     cyc = max(lc.counts["r3x0_cycles"], lc.counts["ps20_tex_slots"], 1)
-    want = (t["shaded"] * cyc + t["rejected"] * part.z_cost) / part.fill_rate
+    # and the interleaved planes' gather: one fragment per pixel
+    assert [(p.listing, p.fragments) for p in fc.passes] == [("interleave", 160 * 90)]
+    want = (t["shaded"] * cyc + t["rejected"] * part.z_cost + fc.passes[0].clocks) / part.fill_rate
     assert fc.seconds == pytest.approx(want)
     assert t["alu_cycles"] == t["shaded"] * lc.counts["r3x0_cycles"] and t["blends"] == t["shaded"]
     # a part twice as wide is twice as fast
@@ -61,7 +63,7 @@ def test_a_shader_over_ps20_costs_its_passes():
     assert not lc.counts["fits_ps20"] and len(lc.split.passes) == 2
     per_fragment = sum(max(p.counts["r3x0_cycles"], p.counts["ps20_tex_slots"], 1) for p in lc.split.passes)
     assert per_fragment > max(lc.counts["r3x0_cycles"], 1)  # the split costs more than the one pass would
-    want = (t["shaded"] * per_fragment + t["rejected"] * part.z_cost * 2) / part.fill_rate
+    want = (t["shaded"] * per_fragment + t["rejected"] * part.z_cost * 2 + fc.passes[0].clocks) / part.fill_rate
     assert fc.seconds == pytest.approx(want) and t["blends"] == t["shaded"]
 
 

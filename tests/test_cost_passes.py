@@ -10,8 +10,8 @@ import fogvol as fv
 from fogvol.cost.counts import count
 from fogvol.cost.interp import Interpreter
 from fogvol.cost.model import scene_cost
-from fogvol.cost.passes import (resample_passes, resolve_listing, resolve_values, upsample_listing,
-                                upsample_values)
+from fogvol.cost.passes import (interleave_listing, interleave_values, resample_passes, resolve_listing,
+                                resolve_values, tiled, upsample_listing, upsample_values)
 from fogvol.render import Renderer
 from fogvol.render.resample import DEPTH_SIGMA, joint_upsample
 from conftest import resolve_samples, run_cli, scene_path, small
@@ -70,6 +70,25 @@ def test_pass_counts_are_the_hand_counted_ones():
 
 def test_a_plain_frame_has_no_passes():
     assert resample_passes((64, 36), 1.0, 1) == []
+    # interleaved planes: the gather from their sub-images, at the fog's resolution
+    assert [(p.listing, p.fragments) for p in resample_passes((64, 36), 1.0, 1, jitter=True)] == [("interleave", 64 * 36)]
+    assert [p.listing for p in resample_passes((64, 36), 0.5, 1, jitter=True)] == ["interleave", "upsample"]
+    assert resample_passes((64, 36), 0.5, 1, jitter=True)[0].fragments == 32 * 18
+
+
+@pytest.mark.parametrize("size", [(16, 8), (13, 7), (1, 1)], ids=["multiple of 4", "odd", "one pixel"])
+def test_interleave_listing_gathers_each_pixel_from_its_sub_image(size):
+    # every pixel's fog from its tile (x mod 4, y mod 4) of the tiled target, bit for bit
+    W, H = size
+    fog = np.random.default_rng(2).random((H, W, 3)).astype(np.float32)
+    target = tiled(fog)
+    assert target.shape[:2] == (4 * -(-H // 4), 4 * -(-W // 4))
+    assert np.array_equal(target[0, 0], fog[0, 0]) and (W < 2 or np.array_equal(target[0, -(-W // 4)], fog[0, 1]))
+    L = interleave_listing()
+    c = count(L.program)
+    assert (c["ps20_alu_slots"], c["ps20_tex_slots"], c["fits_ps20"]) == (5, 1, True)
+    got = Interpreter(L.program, "fp32").run(*interleave_values(L, target, size))["oC0"][:, :3]
+    assert np.array_equal(got, fog.reshape(-1, 3))
 
 
 def test_a_split_frame_costs_its_planes_at_the_fogs_resolution_and_its_passes():
@@ -82,12 +101,13 @@ def test_a_split_frame_costs_its_planes_at_the_fogs_resolution_and_its_passes():
     edge = sum(p.edge_pixels for lc in fc.lights for p in lc.planes)
     assert abs(fc.totals["shaded"] - measured.fragments_shaded) <= edge
     assert fc.totals["shaded"] < 0.3 * plain.totals["shaded"]
-    assert [(p.listing, p.fragments) for p in fc.passes] == [("upsample", 160 * 90)]
+    assert [(p.listing, p.fragments) for p in fc.passes] == [("interleave", 80 * 45), ("upsample", 160 * 90)]
     aa = scene_cost(sc.replace(render=sc.render.replace(aa=2)), planes=32)
     assert aa.totals == plain.totals  # the fog at the output's resolution: the same planes
-    assert [(p.listing, p.fragments) for p in aa.passes] == [("upsample:nearest", 320 * 180), ("resolve:2x2", 160 * 90)]
-    extra = sum(p.fragments * p.clocks_per_fragment for p in aa.passes) / aa.part.fill_rate
-    assert aa.seconds == pytest.approx(plain.seconds + extra)
+    assert [(p.listing, p.fragments) for p in aa.passes] == [("interleave", 160 * 90), ("upsample:nearest", 320 * 180),
+                                                             ("resolve:2x2", 160 * 90)]
+    extra = sum(p.fragments * p.clocks_per_fragment for p in aa.passes[1:]) / aa.part.fill_rate
+    assert aa.seconds == pytest.approx(plain.seconds + extra)  # plain's own passes: the interleave
 
 
 def test_fogvol_cost_prints_the_passes():

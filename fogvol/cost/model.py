@@ -140,23 +140,46 @@ class PlaneFill:
     shaded_mask: np.ndarray
 
 
-def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray) -> PlaneFill:
-    """The fill of the plane at view depth z against a depth buffer."""
+def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray, lattice: tuple | None = None) -> PlaneFill:
+    """The fill of the plane at view depth z against a depth buffer; ``lattice`` (a, b): only the
+    pixels (x, y) with x = a, y = b mod 4 (one of the 16 sub-images of interleaved planes), its
+    area and edge pixels in that sub-image's pixels."""
     poly = PL.plane_polygon(fp, cam, float(z))
     mask = np.zeros(depth.shape, bool)
     if len(poly) < 3:
         return PlaneFill(0.0, 0, 0, 0, mask)
     rows, first, last = PL.rasterize_rows(poly, cam.width, cam.height)
-    if len(rows) == 0:
-        return PlaneFill(PL.polygon_area(poly), 0, 0, 0, mask)
     cols = np.arange(cam.width)
+    step = 1
+    if lattice is not None:
+        step = 4
+        keep = rows % 4 == lattice[1]
+        rows, first, last = rows[keep], first[keep], last[keep]
+        cols = cols[lattice[0]::4]
+    area = PL.polygon_area(poly) / (step * step)
+    if len(rows) == 0:
+        return PlaneFill(area, 0, 0, 0, mask)
     cover = (cols[None, :] >= first[:, None]) & (cols[None, :] <= last[:, None])
-    in_front = depth[rows] > z  # z and the depth buffer both fp32, as in the kernel
-    mask[rows] = cover & in_front
+    in_front = depth[rows][:, cols] > z  # z and the depth buffer both fp32, as in the kernel
+    mask[np.ix_(rows, cols)] = cover & in_front
     x0, x1 = poly[:, 0].min(), poly[:, 0].max()
     y0, y1 = poly[:, 1].min(), poly[:, 1].max()
-    edge = int(2 * (np.ceil(x1 - x0) + np.ceil(y1 - y0)) + 4)
-    return PlaneFill(PL.polygon_area(poly), int(cover.sum()), int(mask.sum()), edge, mask)
+    edge = int(2 * (np.ceil((x1 - x0) / step) + np.ceil((y1 - y0) / step)) + 4)
+    return PlaneFill(area, int(cover.sum()), int(mask.sum()), edge, mask)
+
+
+# the 16 sub-images of interleaved planes: (x mod 4, y mod 4) and their plane offset
+LATTICES = [((a, b), float(PL.interleaved_offset(a, b))) for b in range(4) for a in range(4)]
+
+
+def jittered_fill(fp: PL.LightFootprint, cam, b0: float, b1: float, depth: np.ndarray) -> PlaneFill:
+    """The fill of the plane between slab bounds b0, b1 with interleaved offsets: its 16 copies,
+    each at its sub-image's sample depth b0 + j (b1 - b0) (fp32, as the kernel's plane_sample)."""
+    f32 = np.float32
+    fills = [plane_fill(fp, cam, f32(b0) + f32(j) * (f32(b1) - f32(b0)), depth, lat) for lat, j in LATTICES]
+    mask = np.logical_or.reduce([f.shaded_mask for f in fills])
+    return PlaneFill(sum(f.area for f in fills), sum(f.rasterized for f in fills), sum(f.shaded for f in fills),
+                     sum(f.edge_pixels for f in fills), mask)
 
 
 def light_cost(light, precision: str, hg: bool, shadows: bool, model: str, exact: bool = False,
@@ -217,11 +240,12 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
         radial = RadialRays.of(light, cam) if scene.render.exact_slabs and inverse_square(light) else None
         if radial is not None:
             lc.exact = light_cost(light, precision, hg, shadows, model, exact=True, shadow_samples=n)
-        # the kernel's plane depths: fp32 slab bounds, sample halfway (see fogvol.render)
+        # the kernel's plane depths: fp32 slab bounds, sample halfway (see fogvol.render), or at
+        # each sub-image's offset
         b = ps.bounds.astype(np.float32)
         depths = b[:-1] + np.float32(0.5) * (b[1:] - b[:-1])
         for k, z in enumerate(depths):
-            f = plane_fill(fp, cam, z, depth)
+            f = jittered_fill(fp, cam, b[k], b[k + 1], depth) if scene.render.jitter else plane_fill(fp, cam, z, depth)
             exact = radial is not None and bool(np.any(radial.exact(b[k], b[k + 1])[f.shaded_mask]))
             use = lc.exact if exact else lc
             passes, shd, rej = use.passes, f.shaded, f.rasterized - f.shaded
@@ -251,5 +275,5 @@ def scene_cost(scene: Scene, precision: str | None = None, planes: int | None = 
                         model=model)
     finally:
         R.close()
-    fc.passes = resample_passes(scene.camera.resolution, rs.fog_scale, rs.aa, model)
+    fc.passes = resample_passes(scene.camera.resolution, rs.fog_scale, rs.aa, model, jitter=rs.jitter)
     return fc

@@ -13,6 +13,10 @@ a listing here that computes the same pixels:
 * the resolve (where aa > 1): one fragment per output pixel, writing beauty, fog, surface and
   depth to four render targets from its aa x aa samples (``resolve_listing``).
 
+A frame with interleaved planes (jitter) adds, at the fog's resolution and before the others, the
+pass that gathers the fog from the 16 sub-images its planes were drawn into (``interleave_listing``:
+Keller and Heidrich's interleaved sampling, as fogvol.cost.model costs the planes).
+
 With aa alone (fog at the output's resolution) the renderer resolves only the pixels that
 fogvol.render.multisample lists, which an R3x0 would mark in the stencil buffer; the passes are
 costed as if every pixel were listed, an upper bound (which pixels are listed depends on the
@@ -79,11 +83,18 @@ def resolve_listing(aa: int) -> Listing:
     return _listing(f"resolve:{aa}x{aa}", lines)
 
 
-PASS_NAMES = ("upsample", "upsample:nearest", "resolve:2x2", "resolve:3x3", "resolve:4x4")
+def interleave_listing() -> Listing:
+    """The fog of interleaved planes gathered from its 16 sub-images (the interleave block)."""
+    return _listing("interleave", list(_blocks()["interleave"]))
+
+
+PASS_NAMES = ("interleave", "upsample", "upsample:nearest", "resolve:2x2", "resolve:3x3", "resolve:4x4")
 
 
 def pass_listing(name: str) -> Listing:
     """A full-screen pass's listing by its name (PASS_NAMES)."""
+    if name == "interleave":
+        return interleave_listing()
     if name.startswith("upsample"):
         return upsample_listing(nearest=name.endswith(":nearest"))
     return resolve_listing(int(name.split(":")[1][0]))
@@ -119,6 +130,31 @@ def upsample_values(listing: Listing, fog: np.ndarray, depth_lo: np.ndarray, dep
               "OFFX": (1.0 / wl, 0.0, 0.0, 0.0), "OFFY": (0.0, 1.0 / hl, 0.0, 0.0), "K": (1.0, 1e-4, sigma, 1e-30)}
     textures = {"S_FOG": _texture(fog), "S_DLO": _texture(depth_lo), "S_DHI": _texture(depth_hi)}
     return listing.bound(values, consts, textures)
+
+
+def tiled(image: np.ndarray) -> np.ndarray:
+    """An (H, W, ...) image as the 4x4-tiled target of its 16 sub-images: tile (a, b) holds the
+    pixels x = a, y = b mod 4, each tile ceil(W / 4) x ceil(H / 4) texels."""
+    H, W = image.shape[:2]
+    tw, th = -(-W // 4), -(-H // 4)
+    out = np.zeros((4 * th, 4 * tw) + image.shape[2:], image.dtype)
+    for b in range(4):
+        for a in range(4):
+            sub = image[b::4, a::4]
+            out[b * th:b * th + sub.shape[0], a * tw:a * tw + sub.shape[1]] = sub
+    return out
+
+
+def interleave_values(listing: Listing, target: np.ndarray, resolution: tuple):
+    """(inputs, constants, samplers) of ``interleave_listing`` for every pixel of an output of
+    ``resolution`` (w, h), row by row, gathering from the tiled ``target``."""
+    W, H = resolution
+    x, y = _grid(W, H)
+    zero = np.zeros_like(x)
+    values = {"UV": np.stack([(x + 0.5) / 4, (y + 0.5) / 4, zero, zero], 1)}
+    inv = (1.0 / target.shape[1], 1.0 / target.shape[0])
+    consts = {"INV": (*inv, 0.0, 0.0), "HALF": (inv[0] / 2 - 0.125, inv[1] / 2 - 0.125, 0.0, 0.0)}
+    return listing.bound(values, consts, {"S_FOG": _texture(target)})
 
 
 def resolve_values(listing: Listing, aa: int, fog_hi, surf_hi, beauty_hi, depth_hi):
@@ -169,12 +205,19 @@ def screen_pass(listing: Listing, fragments: int, model: str = "2003") -> Screen
     return ScreenPass(listing.name, int(fragments), c, None if c["fits_ps20"] else split(listing.program, model))
 
 
-def resample_passes(resolution: tuple, fog_scale: float, aa: int, model: str = "2003") -> list:
-    """The full-screen passes of a frame at output ``resolution`` (w, h): none for a plain frame."""
-    if fog_scale == 1.0 and aa == 1:
-        return []
+def resample_passes(resolution: tuple, fog_scale: float, aa: int, model: str = "2003", jitter: bool = False) -> list:
+    """The full-screen passes of a frame at output ``resolution`` (w, h): with ``jitter`` the
+    interleave at the fog's resolution; the upsampling and resolve of a split frame."""
     W, H = resolution
-    passes = [screen_pass(upsample_listing(nearest=fog_scale == 1.0), W * aa * H * aa, model)]
+    passes = []
+    if jitter:
+        from ..render.resample import fog_resolution
+
+        fw, fh = fog_resolution(resolution, fog_scale)
+        passes.append(screen_pass(interleave_listing(), fw * fh, model))
+    if fog_scale == 1.0 and aa == 1:
+        return passes
+    passes.append(screen_pass(upsample_listing(nearest=fog_scale == 1.0), W * aa * H * aa, model))
     if aa > 1:
         passes.append(screen_pass(resolve_listing(aa), W * H, model))
     return passes
