@@ -2,7 +2,7 @@
 millimetre a frame, against repeats of one frame.
 
     python bench/moving_profile.py [--device cuda:0] [--resolution 1920x1080] [--planes 256]
-                                   [--frames 40] [--profile PATH]
+                                   [--frames 40] [--profile PATH] [--no-jitter]
 
 Prints the medians of a moving frame (set_scene and the render call's host time, and the time
 until the device is idle; the moved scenes are built beforehand) and of a static one; the pieces
@@ -93,10 +93,12 @@ def main():
     ap = frame_arguments(__doc__.splitlines()[0], "1920x1080", 256)
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--profile", help="write the full profile (pstats text) here")
+    ap.add_argument("--no-jitter", action="store_true", help="uniform planes instead of the default interleaved ones")
     args = parse_frame_arguments(ap)
     w, h = args.size
     sc = fv.load_scene(scene_path("dusty_room"))
-    sc = sc.replace(camera=sc.camera.replace(resolution=(w, h)))
+    sc = sc.replace(camera=sc.camera.replace(resolution=(w, h)),
+                    render=sc.render.replace(jitter=not args.no_jitter))
     R = Renderer(sc, device=args.device)
     dev = R.device
     sync = lambda: wp.synchronize_device(dev)  # noqa: E731
