@@ -5,8 +5,9 @@
 * dusty_room.png, stage_spot.png, lantern_omni.png: the default scenes at their own settings;
 * planes.png: sun_sweep's last frame at 320x180, the shaft on the right, side by side at
   32 uniform planes, 32 jittered planes and 512 planes (the slab staircase and its dither);
-* modes.png: the same frame's shaft at its own 640x360: 128 planes (the default), 32 jittered
-  planes, 128 planes with aa 2, and the float64 reference (fogvol.reference, 512 samples a ray).
+* modes.png: the same frame's shaft at its own 640x360: 128 uniform planes, 128 planes as the
+  defaults have them (jittered, about the same time), 128 planes with aa 2, and the float64
+  reference (fogvol.reference, 512 samples a ray).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def planes_strip(path: str):
     sc = sc.frame(sc.animation.frames[-1])
     sc = sc.replace(camera=sc.camera.replace(resolution=(320, 180)))
     R = fv.Renderer(sc)
-    cases = [(32, False, "32 planes"), (32, True, "32 planes, jitter"), (512, False, "512 planes")]
+    cases = [(32, False, "32 uniform planes"), (32, True, "32 planes (jittered)"), (512, True, "512 planes")]
     images = [R.render(planes=n, jitter=j).beauty for n, j, _ in cases]
     R.close()
     lum = images[-1] @ np.array([0.2126, 0.7152, 0.0722])
@@ -59,7 +60,7 @@ def modes_strip(path: str):
     sc = fv.load_scene(scene_path("sun_sweep"))
     sc = sc.frame(sc.animation.frames[-1])
     R = fv.Renderer(sc)
-    cases = [(dict(planes=128), "128 planes (default)"), (dict(planes=32, jitter=True), "32 planes, jitter"),
+    cases = [(dict(planes=128, jitter=False), "128 uniform planes"), (dict(planes=128), "128 planes (default)"),
              (dict(planes=128, aa=2), "128 planes, aa 2")]
     images = [R.render(**kw).beauty for kw, _ in cases]
     R.close()
