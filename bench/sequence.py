@@ -30,7 +30,7 @@ from _common import Table, moved_light, scene_path
 
 import fogvol as fv
 from fogvol import Renderer
-from fogvol.io import write_exr
+from fogvol.io import encode_channels, write_exr
 from fogvol.sequence import COMPRESSIONS, FrameOptions, parse_layers, render_sequence
 from fogvol.sequence.output import exr_channels, needed_fields
 from fogvol.sequence.run import _render, cores
@@ -92,7 +92,13 @@ def disk_bandwidth(directory: str, mib: int = 256) -> float:
 
 
 def compression_table(host: dict, opts: FrameOptions, directory: str) -> list:
+    """Each compression's time for one frame of these layers as the writers get them (the channels
+    cast and split already, as fogvol.sequence.planar makes them on the device), after the time
+    the same cast and split take on the host."""
+    t = time.perf_counter()
     chans, half = exr_channels(host, opts)
+    chans = encode_channels("frame", chans, half)
+    print(f"the channels cast and split on the host: {(time.perf_counter() - t) * 1e3:.1f} ms")
     out = []
     tab = Table(["compression", "encode ms", "MB"], title="one frame of these layers, each compression "
                                                           f"(written to {directory})")

@@ -160,6 +160,11 @@ def _exr_threads(OpenEXR):
 COMPRESSION_NAMES = {"none": "NO", "zip": "ZIP", "zips": "ZIPS", "piz": "PIZ", "dwaa": "DWAA", "zstd": "ZSTD"}
 
 
+def beyond_half(name: str, peak: float) -> str:
+    """The error of a half channel holding ``peak``, which half floats cannot."""
+    return f"channel {name} holds values up to {peak:.3g}, beyond half floats' {HALF_MAX:g}: write it as float"
+
+
 def encode_channels(path: str, channels: dict, half) -> dict:
     """The channels as the EXR stores them; ``half``: True (colour layers as half floats: depth and
     the cost counters stay float32), False, or the set of channel names to store as half. What is
@@ -181,9 +186,10 @@ def encode_channels(path: str, channels: dict, half) -> dict:
         with np.errstate(over="ignore"):
             stored = (dtype(lo), dtype(hi))
         if not (np.isfinite(stored[0]) and np.isfinite(stored[1])):
-            limit = f"half floats' {HALF_MAX:g}" if small else "float32's range"
-            raise FogvolError(f"channel {name} holds values up to {float(max(-lo, hi)):.3g}, beyond {limit}: "
-                              f"{'write it as float' if small else 'it cannot be stored'}", file=path)
+            peak = float(max(-lo, hi))
+            raise FogvolError(beyond_half(name, peak) if small else
+                              f"channel {name} holds values up to {peak:.3g}, beyond float32's range: it cannot "
+                              f"be stored", file=path)
         chans[name] = out
     return chans
 

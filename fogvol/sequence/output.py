@@ -1,9 +1,10 @@
 """A frame to disk: its layers read back from the device, encoded and written by a pool of writer
 threads while the next frames render.
 
-On a GPU the frame's layers are copied into pinned host buffers behind its kernels (the copy is
-queued on the device, not waited for) and a writer thread waits for the copy's event, then encodes
-and writes; on a CPU the layers are already host arrays. At most ``depth`` frames are in flight:
+The frame's EXR channels are made on its device behind its kernels (fogvol.sequence.planar: each
+channel a plane in its stored type, checked there) and, on a GPU, copied into pinned host buffers
+(queued on the device, not waited for); a writer thread waits for the copy's event, then
+compresses and writes. At most ``depth`` frames are in flight:
 the render loop waits for a free slot, which bounds the memory the queue holds (one frame's
 layers per slot).
 """
@@ -52,9 +53,10 @@ def exr_channels(host: dict, opts: FrameOptions) -> tuple:
 
 
 def write_frame(path: str, host: dict, opts: FrameOptions, header: dict, preview: str | None,
-                exposure: float | None, threads: int | None = None) -> float | None:
-    """The frame's EXR and, with ``preview``, its PNG (exposure None: this frame's own, returned)."""
-    chans, half = exr_channels(host, opts)
+                exposure: float | None, threads: int | None = None, channels: tuple | None = None) -> float | None:
+    """The frame's EXR and, with ``preview``, its PNG (exposure None: this frame's own, returned);
+    ``channels``: (channels, names stored as half) made already (Readback), else from ``host``."""
+    chans, half = channels if channels is not None else exr_channels(host, opts)
     if preview is not None and exposure is None:
         exposure = io.auto_exposure(host["beauty"])
         header = dict(header, fogvol_exposure=repr(float(exposure)))  # a string: exact
@@ -66,35 +68,44 @@ def write_frame(path: str, host: dict, opts: FrameOptions, header: dict, preview
 
 
 class Readback:
-    """A ring of host buffers the frames' layers are copied into (see the module's docstring)."""
+    """A ring of buffers the frames' layers are cast and copied into (see the module's docstring):
+    the EXR's channels made on the device (fogvol.sequence.planar), and the fields a frame needs
+    besides them as they are (the preview's beauty, the stats line's shaded count)."""
 
-    def __init__(self, device, slots: int):
+    def __init__(self, device, slots: int, opts: FrameOptions):
         import warp as wp
+
+        from .planar import channels_of
 
         self.device = wp.get_device(device)
+        self.channels = channels_of(opts.layers)
+        self.extra = tuple(f for f in needed_fields(opts) if f in ("beauty", "shaded"))
         self.ring: list = [None] * slots
 
-    def start(self, result, slot: int, fields: tuple):
-        """Queue the copy of ``fields`` of a to_host=False result; returns a function that waits for
-        it and gives the host arrays."""
+    def start(self, result, slot: int):
+        """Queue the casts and copies of a to_host=False result; returns a function that waits for
+        them and gives (host fields, (channels, names stored as half)) for ``write_frame``, taking
+        a path to name in an error."""
         import warp as wp
 
-        if not self.device.is_cuda:
-            host = {f: getattr(result, f).numpy().copy() for f in fields}
-            return lambda: host
-        bufs = self.ring[slot]
-        if bufs is None or any(bufs[f].shape != getattr(result, f).shape for f in fields if f in bufs) \
-                or set(bufs) != set(fields):
-            bufs = self.ring[slot] = {f: wp.empty_like(getattr(result, f), device="cpu", pinned=True)
-                                      for f in fields}
-        stream = wp.get_stream(self.device)  # the frame's kernels ran on it: the copies queue behind
-        for f in fields:
-            wp.copy(bufs[f], getattr(result, f), stream=stream)
-        event = stream.record_event(wp.Event(self.device))
+        from .planar import PlanarFrame, matches
 
-        def wait():
-            wp.synchronize_event(event)
-            return {f: bufs[f].numpy() for f in fields}
+        shape = tuple(result.depth.shape)
+        entry = self.ring[slot]
+        if entry is None or not matches(entry[0], self.channels, shape):
+            extra = {f: wp.empty_like(getattr(result, f), device="cpu", pinned=self.device.is_cuda) for f in self.extra}
+            entry = self.ring[slot] = (PlanarFrame(self.channels, shape, self.device), extra)
+        planar, extra = entry
+        stream = wp.get_stream(self.device) if self.device.is_cuda else None  # behind the frame's kernels
+        planar.launch(result, stream)
+        for f, buf in extra.items():
+            wp.copy(buf, getattr(result, f), stream=stream)
+        event = stream.record_event(wp.Event(self.device)) if stream is not None else None
+
+        def wait(path: str):
+            if event is not None:
+                wp.synchronize_event(event)
+            return {f: b.numpy() for f, b in extra.items()}, planar.stored(path)
 
         return wait
 

@@ -202,15 +202,14 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
     n_writers = default_writers() if gpu else 1
     depth = n_writers + 2  # every writer busy and the next frames' copies queued behind them
     writers = Writers(n_writers, depth)
-    readback = Readback(opts.device, depth)
-    fields = needed_fields(opts)
+    readback = Readback(opts.device, depth, opts)
     try:
         for n, path in todo:
             t0 = time.perf_counter()
             result = _render(scene_path, n, opts, to_host=False)
             t1 = time.perf_counter()
             slot = writers.slot()
-            wait = readback.start(result, slot, fields)
+            wait = readback.start(result, slot)
             header = _header(scene_path, n, result, plan.key(n), plan.exposure)
             writers.submit(slot, _finish, n, path, wait, opts, header, plan.exposure, t0, t1 - t0,
                            time.perf_counter() - t1, result.planes)
@@ -226,10 +225,10 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
 
 def _finish(n, path, wait, opts, header, exposure, t0, render_seconds, queue_seconds, planes) -> FrameResult:
     t1 = time.perf_counter()
-    host = wait()
+    host, channels = wait(path)
     t2 = time.perf_counter()
     preview = frame_path(opts.preview, n) if opts.preview else None
-    write_frame(path, host, opts, header, preview, exposure, threads=1)
+    write_frame(path, host, opts, header, preview, exposure, threads=1, channels=channels)
     now = time.perf_counter()
     return FrameResult(frame=n, path=path, seconds=now - t0, fragments=int(round(float(host["shaded"].sum()))),
                        planes=planes, worker=f"pid {os.getpid()}", render_seconds=render_seconds,

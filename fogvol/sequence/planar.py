@@ -1,0 +1,151 @@
+"""A frame's layers as its EXR stores them, made on the frame's device before they are read back:
+each channel one contiguous plane in the type it is stored in (half floats or float32), and per
+channel the count of non-finite values, the count of values half floats cannot hold and the
+largest of those (the finite check of fogvol.io.encode_channels, on what is stored).
+
+On a GPU this takes the cast and the channel split off the writer threads: at 1080p they were
+most of a frame's encoding without compression (about 110 of 150 ms of one host core) and a
+fifth of it with ZIP, and a half layer copies back half the bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import warp as wp
+
+from .. import io
+from ..errors import FogvolError
+from .frames import LAYERS
+
+BAD, OVER, PEAK = 0, 1, 2  # the columns of a frame's checks, one row per channel
+
+
+@wp.func
+def _checked(v: float, stored: float, c: int, checks: wp.array2d(dtype=float)):
+    # counts stay exact floats far past any frame's pixel count (2^24)
+    if not wp.isfinite(v):
+        wp.atomic_add(checks, c, BAD, 1.0)
+    elif not wp.isfinite(stored):
+        wp.atomic_add(checks, c, OVER, 1.0)
+        wp.atomic_max(checks, c, PEAK, wp.abs(v))
+
+
+@wp.kernel
+def colour_half(src: wp.array2d(dtype=wp.vec3), c0: int, out: wp.array3d(dtype=wp.float16),
+                checks: wp.array2d(dtype=float)):
+    y, x = wp.tid()
+    v = src[y, x]
+    for i in range(3):
+        h = wp.float16(v[i])
+        out[i, y, x] = h
+        _checked(v[i], float(h), c0 + i, checks)
+
+
+@wp.kernel
+def colour_float(src: wp.array2d(dtype=wp.vec3), c0: int, out: wp.array3d(dtype=float),
+                 checks: wp.array2d(dtype=float)):
+    y, x = wp.tid()
+    v = src[y, x]
+    for i in range(3):
+        out[i, y, x] = v[i]
+        _checked(v[i], v[i], c0 + i, checks)
+
+
+@wp.kernel
+def scalar_half(src: wp.array2d(dtype=float), c0: int, out: wp.array3d(dtype=wp.float16),
+                checks: wp.array2d(dtype=float)):
+    y, x = wp.tid()
+    h = wp.float16(src[y, x])
+    out[0, y, x] = h
+    _checked(src[y, x], float(h), c0, checks)
+
+
+@wp.kernel
+def scalar_float(src: wp.array2d(dtype=float), c0: int, out: wp.array3d(dtype=float),
+                 checks: wp.array2d(dtype=float)):
+    y, x = wp.tid()
+    out[0, y, x] = src[y, x]
+    _checked(src[y, x], src[y, x], c0, checks)
+
+
+@dataclass(frozen=True)
+class Channel:
+    name: str  # the EXR's channel name
+    layer: str  # the RenderResult field it comes from ("cost" layers: fill, shaded)
+    half: bool
+
+
+def channels_of(layers) -> list:
+    """The EXR channels of the chosen layers (fogvol.sequence.frames.Layer), in order."""
+    out = []
+    for layer in layers:
+        names = LAYERS[layer.name]
+        fields = ("fill", "shaded") if layer.name == "cost" else (layer.name,) * len(names)
+        out += [Channel(n, f, layer.half) for n, f in zip(names, fields)]
+    return out
+
+
+class PlanarFrame:
+    """One slot's planes: where the kernels write them (on the frame's device) and, on a GPU,
+    the pinned host buffers they are copied into."""
+
+    def __init__(self, channels: list, shape: tuple, device):
+        self.channels = channels
+        self.shape = shape
+        self.device = wp.get_device(device)
+        H, W = shape
+        host = "cpu"
+        self.groups = []  # (field, first channel, dtype, count) per launch
+        for i, ch in enumerate(channels):
+            g = self.groups[-1] if self.groups else None
+            if g is not None and g[0] == ch.layer and g[2] == ch.half and ch.layer in ("beauty", "fog", "surface"):
+                self.groups[-1] = (g[0], g[1], g[2], g[3] + 1)
+            else:
+                self.groups.append((ch.layer, i, ch.half, 1))
+        self.dev = [wp.empty((n, H, W), dtype=wp.float16 if half else float, device=self.device)
+                    for _, _, half, n in self.groups]
+        self.checks = wp.zeros((len(channels), 3), dtype=float, device=self.device)
+        if self.device.is_cuda:
+            self.host = [wp.empty(a.shape, dtype=a.dtype, device=host, pinned=True) for a in self.dev]
+            self.host_checks = wp.empty(self.checks.shape, dtype=float, device=host, pinned=True)
+        else:
+            self.host, self.host_checks = self.dev, self.checks
+
+    def launch(self, result, stream=None):
+        """Queue the kernels (and on a GPU the copies) for a to_host=False result's layers."""
+        self.checks.zero_()
+        for (field, c0, half, n), out in zip(self.groups, self.dev):
+            src = getattr(result, field)
+            if n == 3:
+                kernel = colour_half if half else colour_float
+            else:
+                kernel = scalar_half if half else scalar_float
+            wp.launch(kernel, dim=self.shape, inputs=[src, c0, out, self.checks], device=self.device)
+        if self.device.is_cuda:
+            for h, d in zip(self.host, self.dev):
+                wp.copy(h, d, stream=stream)
+            wp.copy(self.host_checks, self.checks, stream=stream)
+
+    def stored(self, path: str) -> tuple:
+        """(channels by name, names stored as half) once the copies are done: host views, checked
+        (FogvolError naming the channel, as fogvol.io.encode_channels words it)."""
+        checks = self.host_checks.numpy()
+        for ch, (bad, over, peak) in zip(self.channels, checks):
+            if bad:
+                raise FogvolError(f"refusing to write non-finite values in channel {ch.name}", file=path)
+            if over:
+                raise FogvolError(io.beyond_half(ch.name, float(peak)), file=path)
+        planes = {}
+        for (_, c0, _, n), h in zip(self.groups, self.host):
+            a = h.numpy()
+            for k in range(n):
+                planes[self.channels[c0 + k].name] = a[k]
+        return planes, {ch.name for ch in self.channels if ch.half}
+
+
+def matches(frame: PlanarFrame | None, channels: list, shape: tuple) -> bool:
+    return frame is not None and frame.channels == channels and frame.shape == shape
+
+
+__all__ = ["Channel", "PlanarFrame", "channels_of", "matches"]
