@@ -107,7 +107,7 @@ def compression_table(host: dict, opts: FrameOptions, directory: str) -> list:
         times = []
         for _ in range(3):
             t = time.perf_counter()
-            write_exr(path, chans, half=half, compression=comp, threads=1)
+            write_exr(path, chans, half=half, compression=comp, threads=1, stored=True)
             times.append(time.perf_counter() - t)
         size = os.path.getsize(path)
         os.remove(path)

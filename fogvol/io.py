@@ -195,16 +195,18 @@ def encode_channels(path: str, channels: dict, half) -> dict:
 
 
 def write_exr(path: str, channels, header: dict | None = None, half=False, compression: str = "zip",
-              threads: int | None = None):
+              threads: int | None = None, stored: bool = False):
     """Write an EXR of named float channels (a dict), or of a RenderResult's layers (layers_of);
     ``half``: see encode_channels; ``compression``: one of COMPRESSION_NAMES; ``threads``: OpenEXR's
-    threads for this file (None: one per core)."""
+    threads for this file (None: one per core); ``stored``: the channels are contiguous arrays of
+    their stored types, checked already (fogvol.sequence.planar; NumPy's min and max of half
+    floats take 10 ms a 1080p channel)."""
     import OpenEXR
 
     _exr_threads(OpenEXR)
     if not isinstance(channels, dict):
         channels = layers_of(channels)
-    chans = encode_channels(path, channels, half)
+    chans = channels if stored else encode_channels(path, channels, half)
     hdr = {"compression": getattr(OpenEXR, COMPRESSION_NAMES[compression] + "_COMPRESSION"),
            "type": OpenEXR.scanlineimage}
     for k, v in (header or {}).items():

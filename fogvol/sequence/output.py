@@ -55,12 +55,14 @@ def exr_channels(host: dict, opts: FrameOptions) -> tuple:
 def write_frame(path: str, host: dict, opts: FrameOptions, header: dict, preview: str | None,
                 exposure: float | None, threads: int | None = None, channels: tuple | None = None) -> float | None:
     """The frame's EXR and, with ``preview``, its PNG (exposure None: this frame's own, returned);
-    ``channels``: (channels, names stored as half) made already (Readback), else from ``host``."""
+    ``channels``: (channels, names stored as half) made and checked already (Readback), else
+    from ``host``."""
     chans, half = channels if channels is not None else exr_channels(host, opts)
     if preview is not None and exposure is None:
         exposure = io.auto_exposure(host["beauty"])
         header = dict(header, fogvol_exposure=repr(float(exposure)))  # a string: exact
-    io.write_exr(path, chans, header, half=half, compression=opts.compression, threads=threads)
+    io.write_exr(path, chans, header, half=half, compression=opts.compression, threads=threads,
+                 stored=channels is not None)
     if preview is not None:
         io.write_png(preview, host["beauty"], exposure, text={"fogvol_key": header.get("fogvol_key", ""),
                                                                "fogvol_exposure": repr(float(exposure))})
