@@ -12,7 +12,7 @@ from fogvol.errors import FogvolError
 from fogvol.io import encode_channels
 from fogvol.sequence.frames import FrameOptions, parse_layers
 from fogvol.sequence.output import exr_channels
-from fogvol.sequence.planar import PlanarFrame, channels_of
+from fogvol.sequence.planar import PlanarFrame, stored_channels
 
 H, W = 6, 9
 FIELDS = ("beauty", "fog", "surface", "depth", "fill", "shaded")
@@ -39,7 +39,7 @@ def frame(rng, peak=None, where="fog", value=None):
 def test_the_devices_channels_are_numpys_casts_bit_for_bit(spec):
     host, result = frame(np.random.default_rng(3))
     layers = parse_layers(spec)
-    P = PlanarFrame(channels_of(layers), (H, W), "cpu")
+    P = PlanarFrame(stored_channels(layers), (H, W), "cpu")
     P.launch(result)
     got, half = P.stored("f.exr")
     want, want_half = exr_channels(host, FrameOptions(layers=layers))
@@ -68,7 +68,7 @@ def test_the_devices_channels_are_numpys_casts_bit_for_bit(spec):
 def test_what_cannot_be_stored_is_the_same_error(where, value, spec, message):
     host, result = frame(np.random.default_rng(5), where=where, value=value)
     layers = parse_layers(spec)
-    P = PlanarFrame(channels_of(layers), (H, W), "cpu")
+    P = PlanarFrame(stored_channels(layers), (H, W), "cpu")
     P.launch(result)
     with pytest.raises(FogvolError) as got:
         P.stored("f.exr")

@@ -77,10 +77,10 @@ class Readback:
     def __init__(self, device, slots: int, opts: FrameOptions):
         import warp as wp
 
-        from .planar import channels_of
+        from .planar import stored_channels
 
         self.device = wp.get_device(device)
-        self.channels = channels_of(opts.layers)
+        self.channels = stored_channels(opts.layers)
         self.extra = tuple(f for f in needed_fields(opts) if f in ("beauty", "shaded"))
         self.ring: list = [None] * slots
 

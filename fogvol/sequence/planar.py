@@ -76,8 +76,19 @@ class Channel:
     half: bool
 
 
-def channels_of(layers) -> list:
-    """The EXR channels of the chosen layers (fogvol.sequence.frames.Layer), in order."""
+@dataclass
+class Launch:
+    """One kernel's share of a frame's channels: those of one field and type."""
+
+    field: str
+    first: int  # its first channel's index
+    half: bool
+    count: int  # 3: a colour field's channels, 1: a scalar field's
+
+
+def stored_channels(layers) -> list:
+    """The EXR channels of the chosen layers (fogvol.sequence.frames.Layer), in order, each with
+    the field it comes from."""
     out = []
     for layer in layers:
         names = LAYERS[layer.name]
@@ -95,33 +106,32 @@ class PlanarFrame:
         self.shape = shape
         self.device = wp.get_device(device)
         H, W = shape
-        host = "cpu"
-        self.groups = []  # (field, first channel, dtype, count) per launch
+        self.launches: list = []
         for i, ch in enumerate(channels):
-            g = self.groups[-1] if self.groups else None
-            if g is not None and g[0] == ch.layer and g[2] == ch.half and ch.layer in ("beauty", "fog", "surface"):
-                self.groups[-1] = (g[0], g[1], g[2], g[3] + 1)
+            last = self.launches[-1] if self.launches else None
+            if last is not None and last.field == ch.layer and ch.layer in ("beauty", "fog", "surface"):
+                last.count += 1
             else:
-                self.groups.append((ch.layer, i, ch.half, 1))
-        self.dev = [wp.empty((n, H, W), dtype=wp.float16 if half else float, device=self.device)
-                    for _, _, half, n in self.groups]
+                self.launches.append(Launch(ch.layer, i, ch.half, 1))
+        self.dev = [wp.empty((g.count, H, W), dtype=wp.float16 if g.half else float, device=self.device)
+                    for g in self.launches]
         self.checks = wp.zeros((len(channels), 3), dtype=float, device=self.device)
         if self.device.is_cuda:
-            self.host = [wp.empty(a.shape, dtype=a.dtype, device=host, pinned=True) for a in self.dev]
-            self.host_checks = wp.empty(self.checks.shape, dtype=float, device=host, pinned=True)
+            self.host = [wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True) for a in self.dev]
+            self.host_checks = wp.empty(self.checks.shape, dtype=float, device="cpu", pinned=True)
         else:
             self.host, self.host_checks = self.dev, self.checks
 
     def launch(self, result, stream=None):
         """Queue the kernels (and on a GPU the copies) for a to_host=False result's layers."""
         self.checks.zero_()
-        for (field, c0, half, n), out in zip(self.groups, self.dev):
-            src = getattr(result, field)
-            if n == 3:
-                kernel = colour_half if half else colour_float
+        for g, out in zip(self.launches, self.dev):
+            if g.count == 3:
+                kernel = colour_half if g.half else colour_float
             else:
-                kernel = scalar_half if half else scalar_float
-            wp.launch(kernel, dim=self.shape, inputs=[src, c0, out, self.checks], device=self.device)
+                kernel = scalar_half if g.half else scalar_float
+            wp.launch(kernel, dim=self.shape, inputs=[getattr(result, g.field), g.first, out, self.checks],
+                      device=self.device)
         if self.device.is_cuda:
             for h, d in zip(self.host, self.dev):
                 wp.copy(h, d, stream=stream)
@@ -137,10 +147,10 @@ class PlanarFrame:
             if over:
                 raise FogvolError(io.beyond_half(ch.name, float(peak)), file=path)
         planes = {}
-        for (_, c0, _, n), h in zip(self.groups, self.host):
+        for g, h in zip(self.launches, self.host):
             a = h.numpy()
-            for k in range(n):
-                planes[self.channels[c0 + k].name] = a[k]
+            for k in range(g.count):
+                planes[self.channels[g.first + k].name] = a[k]
         return planes, {ch.name for ch in self.channels if ch.half}
 
 
@@ -148,4 +158,4 @@ def matches(frame: PlanarFrame | None, channels: list, shape: tuple) -> bool:
     return frame is not None and frame.channels == channels and frame.shape == shape
 
 
-__all__ = ["Channel", "PlanarFrame", "channels_of", "matches"]
+__all__ = ["Channel", "PlanarFrame", "stored_channels", "matches"]
