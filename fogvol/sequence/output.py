@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -69,6 +70,15 @@ def write_frame(path: str, host: dict, opts: FrameOptions, header: dict, preview
     return exposure
 
 
+@dataclass
+class Slot:
+    """One slot's buffers: the frame's EXR channels (fogvol.sequence.planar.PlanarFrame) and its
+    other fields, by name, as host arrays."""
+
+    planar: object
+    extra: dict
+
+
 class Readback:
     """A ring of buffers the frames' layers are cast and copied into (see the module's docstring):
     the EXR's channels made on the device (fogvol.sequence.planar), and the fields a frame needs
@@ -93,11 +103,11 @@ class Readback:
         from .planar import PlanarFrame, matches
 
         shape = tuple(result.depth.shape)
-        entry = self.ring[slot]
-        if entry is None or not matches(entry[0], self.channels, shape):
-            extra = {f: wp.empty_like(getattr(result, f), device="cpu", pinned=self.device.is_cuda) for f in self.extra}
-            entry = self.ring[slot] = (PlanarFrame(self.channels, shape, self.device), extra)
-        planar, extra = entry
+        kept = self.ring[slot]
+        if kept is None or not matches(kept.planar, self.channels, shape):
+            kept = self.ring[slot] = Slot(PlanarFrame(self.channels, shape, self.device), {
+                f: wp.empty_like(getattr(result, f), device="cpu", pinned=self.device.is_cuda) for f in self.extra})
+        planar, extra = kept.planar, kept.extra
         stream = wp.get_stream(self.device) if self.device.is_cuda else None  # behind the frame's kernels
         planar.launch(result, stream)
         for f, buf in extra.items():
