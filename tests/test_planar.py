@@ -12,7 +12,8 @@ from fogvol.errors import FogvolError
 from fogvol.io import encode_channels
 from fogvol.sequence.frames import FrameOptions, parse_layers
 from fogvol.sequence.output import exr_channels
-from fogvol.sequence.planar import PlanarFrame, stored_channels
+from fogvol.sequence.frames import stored_channels
+from fogvol.sequence.planar import PlanarFrame
 
 H, W = 6, 9
 FIELDS = ("beauty", "fog", "surface", "depth", "fill", "shaded")

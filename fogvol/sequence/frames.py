@@ -49,9 +49,30 @@ def parse_layers(spec: str | None = None, half: bool = False) -> tuple:
     return tuple(out.values())
 
 
-def channels_of(layers: tuple) -> dict:
-    """EXR channel -> whether it is stored as half, for the chosen layers."""
-    return {c: layer.half for layer in layers for c in LAYERS[layer.name]}
+@dataclass(frozen=True)
+class Channel:
+    """One EXR channel of a frame: its name, the RenderResult field it comes from (a "cost"
+    layer's two: fill, shaded), the field's lane (a colour layer's R, G, B; None for a scalar
+    field) and whether it is stored as half."""
+
+    name: str
+    field: str
+    lane: int | None
+    half: bool
+
+
+def stored_channels(layers: tuple) -> list:
+    """The EXR channels of the chosen layers, in order."""
+    out = []
+    for layer in layers:
+        names = LAYERS[layer.name]
+        if layer.name == "cost":
+            out += [Channel(n, f, None, layer.half) for n, f in zip(names, ("fill", "shaded"))]
+        elif len(names) == 1:
+            out.append(Channel(names[0], layer.name, None, layer.half))
+        else:
+            out += [Channel(n, layer.name, i, layer.half) for i, n in enumerate(names)]
+    return out
 
 
 # the [render] fields a run may override (FrameOptions, the command line)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import io
-from .frames import LAYERS, FrameOptions
+from .frames import FrameOptions, stored_channels
 
 # layer -> the RenderResult fields it is made of
 FIELDS = {"beauty": ("beauty",), "fog": ("fog",), "surface": ("surface",), "depth": ("depth",),
@@ -38,18 +38,11 @@ def needed_fields(opts: FrameOptions) -> tuple:
 def exr_channels(host: dict, opts: FrameOptions) -> tuple:
     """(channels, names stored as half) of the chosen layers from the host arrays."""
     chans, half = {}, set()
-    for layer in opts.layers:
-        names = LAYERS[layer.name]
-        if layer.name == "cost":
-            arrays = [host["fill"], host["shaded"]]
-        elif len(names) == 1:
-            arrays = [host[layer.name]]
-        else:
-            arrays = [host[layer.name][..., i] for i in range(3)]
-        for name, a in zip(names, arrays):
-            chans[name] = np.ascontiguousarray(a, dtype=np.float32)
-            if layer.half:
-                half.add(name)
+    for ch in stored_channels(opts.layers):
+        a = host[ch.field] if ch.lane is None else host[ch.field][..., ch.lane]
+        chans[ch.name] = np.ascontiguousarray(a, dtype=np.float32)
+        if ch.half:
+            half.add(ch.name)
     return chans, half
 
 
@@ -86,8 +79,6 @@ class Readback:
 
     def __init__(self, device, slots: int, opts: FrameOptions):
         import warp as wp
-
-        from .planar import stored_channels
 
         self.device = wp.get_device(device)
         self.channels = stored_channels(opts.layers)

@@ -16,14 +16,13 @@ import warp as wp
 
 from .. import io
 from ..errors import FogvolError
-from .frames import LAYERS
 
 BAD, OVER, PEAK = 0, 1, 2  # the columns of a frame's checks, one row per channel
 
 
 @wp.func
 def _checked(v: float, stored: float, c: int, checks: wp.array2d(dtype=float)):
-    # counts stay exact floats far past any frame's pixel count (2^24)
+    # (only whether a count is 0 is read: float counts serve)
     if not wp.isfinite(v):
         wp.atomic_add(checks, c, BAD, 1.0)
     elif not wp.isfinite(stored):
@@ -69,13 +68,6 @@ def scalar_float(src: wp.array2d(dtype=float), c0: int, out: wp.array3d(dtype=fl
     _checked(src[y, x], src[y, x], c0, checks)
 
 
-@dataclass(frozen=True)
-class Channel:
-    name: str  # the EXR's channel name
-    layer: str  # the RenderResult field it comes from ("cost" layers: fill, shaded)
-    half: bool
-
-
 @dataclass
 class Launch:
     """One kernel's share of a frame's channels: those of one field and type."""
@@ -86,20 +78,10 @@ class Launch:
     count: int  # 3: a colour field's channels, 1: a scalar field's
 
 
-def stored_channels(layers) -> list:
-    """The EXR channels of the chosen layers (fogvol.sequence.frames.Layer), in order, each with
-    the field it comes from."""
-    out = []
-    for layer in layers:
-        names = LAYERS[layer.name]
-        fields = ("fill", "shaded") if layer.name == "cost" else (layer.name,) * len(names)
-        out += [Channel(n, f, layer.half) for n, f in zip(names, fields)]
-    return out
-
-
 class PlanarFrame:
-    """One slot's planes: where the kernels write them (on the frame's device) and, on a GPU,
-    the pinned host buffers they are copied into."""
+    """One slot's planes for ``channels`` (fogvol.sequence.frames.stored_channels): where the
+    kernels write them (on the frame's device) and, on a GPU, the pinned host buffers they are
+    copied into."""
 
     def __init__(self, channels: list, shape: tuple, device):
         self.channels = channels
@@ -108,11 +90,10 @@ class PlanarFrame:
         H, W = shape
         self.launches: list = []
         for i, ch in enumerate(channels):
-            last = self.launches[-1] if self.launches else None
-            if last is not None and last.field == ch.layer and ch.layer in ("beauty", "fog", "surface"):
-                last.count += 1
+            if ch.lane:  # a colour field's G or B: in its R's launch
+                self.launches[-1].count += 1
             else:
-                self.launches.append(Launch(ch.layer, i, ch.half, 1))
+                self.launches.append(Launch(ch.field, i, ch.half, 1))
         self.dev = [wp.empty((g.count, H, W), dtype=wp.float16 if g.half else float, device=self.device)
                     for g in self.launches]
         self.checks = wp.zeros((len(channels), 3), dtype=float, device=self.device)
@@ -158,4 +139,4 @@ def matches(frame: PlanarFrame | None, channels: list, shape: tuple) -> bool:
     return frame is not None and frame.channels == channels and frame.shape == shape
 
 
-__all__ = ["Channel", "PlanarFrame", "stored_channels", "matches"]
+__all__ = ["PlanarFrame", "matches"]
