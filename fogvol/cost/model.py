@@ -140,12 +140,14 @@ class PlaneFill:
     shaded_mask: np.ndarray
 
 
-def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray, lattice: tuple | None = None) -> PlaneFill:
+def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray, lattice: tuple | None = None,
+               mask: np.ndarray | None = None) -> PlaneFill:
     """The fill of the plane at view depth z against a depth buffer; ``lattice`` (a, b): only the
     pixels (x, y) with x = a, y = b mod 4 (one of the 16 sub-images of interleaved planes), its
-    area and edge pixels in that sub-image's pixels."""
+    area and edge pixels in that sub-image's pixels; ``mask``: the shaded mask to mark (a fresh
+    one where None)."""
     poly = PL.plane_polygon(fp, cam, float(z))
-    mask = np.zeros(depth.shape, bool)
+    mask = np.zeros(depth.shape, bool) if mask is None else mask
     if len(poly) < 3:
         return PlaneFill(0.0, 0, 0, 0, mask)
     rows, first, last = PL.rasterize_rows(poly, cam.width, cam.height)
@@ -161,11 +163,12 @@ def plane_fill(fp: PL.LightFootprint, cam, z, depth: np.ndarray, lattice: tuple 
         return PlaneFill(area, 0, 0, 0, mask)
     cover = (cols[None, :] >= first[:, None]) & (cols[None, :] <= last[:, None])
     in_front = depth[rows][:, cols] > z  # z and the depth buffer both fp32, as in the kernel
-    mask[np.ix_(rows, cols)] = cover & in_front
+    shaded = cover & in_front
+    mask[np.ix_(rows, cols)] = shaded
     x0, x1 = poly[:, 0].min(), poly[:, 0].max()
     y0, y1 = poly[:, 1].min(), poly[:, 1].max()
     edge = int(2 * (np.ceil((x1 - x0) / step) + np.ceil((y1 - y0) / step)) + 4)
-    return PlaneFill(area, int(cover.sum()), int(mask.sum()), edge, mask)
+    return PlaneFill(area, int(cover.sum()), int(shaded.sum()), edge, mask)
 
 
 # the 16 sub-images of interleaved planes: (x mod 4, y mod 4) and their plane offset
@@ -176,8 +179,8 @@ def jittered_fill(fp: PL.LightFootprint, cam, b0: float, b1: float, depth: np.nd
     """The fill of the plane between slab bounds b0, b1 with interleaved offsets: its 16 copies,
     each at its sub-image's sample depth b0 + j (b1 - b0) (fp32, as the kernel's plane_sample)."""
     f32 = np.float32
-    fills = [plane_fill(fp, cam, f32(b0) + f32(j) * (f32(b1) - f32(b0)), depth, lat) for lat, j in LATTICES]
-    mask = np.logical_or.reduce([f.shaded_mask for f in fills])
+    mask = np.zeros(depth.shape, bool)  # the sub-images' pixels are disjoint: each marks its own
+    fills = [plane_fill(fp, cam, f32(b0) + f32(j) * (f32(b1) - f32(b0)), depth, lat, mask) for lat, j in LATTICES]
     return PlaneFill(sum(f.area for f in fills), sum(f.rasterized for f in fills), sum(f.shaded for f in fills),
                      sum(f.edge_pixels for f in fills), mask)
 
