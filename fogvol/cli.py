@@ -164,7 +164,8 @@ def cmd_render(args) -> int:
     host = {f: getattr(result, f) for f in ("beauty", "fog", "surface", "depth", "fill", "shaded")}
     write_frame(args.output, host, opts, header, args.preview, args.exposure)
     w, h = scene.camera.resolution
-    print(f"{args.scene}: {w}x{h}, {result.planes} planes, {result.precision}, "
+    kind = "jittered " if scene.render.jitter else ""
+    print(f"{args.scene}: {w}x{h}, {result.planes} {kind}planes, {result.precision}, "
           f"{result.fragments_shaded} fragments shaded, {result.seconds:.3f} s -> {args.output}")
     return 0
 

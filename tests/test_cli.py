@@ -18,7 +18,7 @@ def test_render_every_default_scene(name, tmp_path):
     assert r.returncode == 0, r.stderr
     summary = [l for l in r.stdout.splitlines() if l.strip()]
     assert len(summary) == 1
-    assert re.search(r"80x45, 24 planes, fp32, \d+ fragments shaded, [0-9.]+ s", summary[0])
+    assert re.search(r"80x45, 24 jittered planes, fp32, \d+ fragments shaded, [0-9.]+ s", summary[0])
     ch = read_exr(str(out))
     for c in ("R", "G", "B", "fog.R", "fog.G", "fog.B", "surface.R", "surface.G", "surface.B", "depth.Z",
               "cost.fill"):
