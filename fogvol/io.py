@@ -160,6 +160,11 @@ def _exr_threads(OpenEXR):
 COMPRESSION_NAMES = {"none": "NO", "zip": "ZIP", "zips": "ZIPS", "piz": "PIZ", "dwaa": "DWAA", "zstd": "ZSTD"}
 
 
+def non_finite(name: str) -> str:
+    """The error of a channel holding NaN or Inf."""
+    return f"refusing to write non-finite values in channel {name}"
+
+
 def beyond_half(name: str, peak: float) -> str:
     """The error of a half channel holding ``peak``, which half floats cannot."""
     return f"channel {name} holds values up to {peak:.3g}, beyond half floats' {HALF_MAX:g}: write it as float"
@@ -182,7 +187,7 @@ def encode_channels(path: str, channels: dict, half) -> dict:
         # any stored value is NaN or infinite, for a fraction of a per-element check of the output
         lo, hi = (a.min(), a.max()) if a.size else (0.0, 0.0)
         if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise FogvolError(f"refusing to write non-finite values in channel {name}", file=path)
+            raise FogvolError(non_finite(name), file=path)
         with np.errstate(over="ignore"):
             stored = (dtype(lo), dtype(hi))
         if not (np.isfinite(stored[0]) and np.isfinite(stored[1])):

@@ -21,14 +21,9 @@ import numpy as np
 from .. import io
 from .frames import FrameOptions, stored_channels
 
-# layer -> the RenderResult fields it is made of
-FIELDS = {"beauty": ("beauty",), "fog": ("fog",), "surface": ("surface",), "depth": ("depth",),
-          "cost": ("fill", "shaded")}
-
-
 def needed_fields(opts: FrameOptions) -> tuple:
     """The RenderResult fields a frame's files need (shaded always: the stats line counts it)."""
-    out = [f for layer in opts.layers for f in FIELDS[layer.name]]
+    out = [ch.field for ch in stored_channels(opts.layers)]
     if opts.preview is not None:
         out.append("beauty")
     out.append("shaded")

@@ -124,7 +124,7 @@ class PlanarFrame:
         checks = self.host_checks.numpy()
         for ch, (bad, over, peak) in zip(self.channels, checks):
             if bad:
-                raise FogvolError(f"refusing to write non-finite values in channel {ch.name}", file=path)
+                raise FogvolError(io.non_finite(ch.name), file=path)
             if over:
                 raise FogvolError(io.beyond_half(ch.name, float(peak)), file=path)
         planes = {}
