@@ -204,6 +204,21 @@ def run_ops(ops: list):
             op.launch()
 
 
+@dataclass
+class _Recorded:
+    """A recorded launch, the arguments it was packed with and the objects they came from."""
+
+    cmd: object  # wp.Launch
+    block_dim: int | None
+    owners: tuple
+    args: list
+
+
+def _same_argument(a, b) -> bool:
+    # the same object, or an equal int (a float, struct, array or vector packs anew: 0.0 == -0.0)
+    return a is b or (type(a) is type(b) and type(a) in (int, bool) and a == b)
+
+
 class Replay:
     """Launches recorded once (wp.Launch) and replayed while their inputs are the same objects: a
     light's host cost per frame is then a key and a replay, not the packing of fifteen arguments
@@ -221,16 +236,28 @@ class Replay:
 
     def record(self, name, owners: tuple, kernel, dim, inputs, block_dim=None):
         """The launch of ``kernel`` recorded for ``name``, kept while ``owners`` (the objects its
-        arguments come from) are the same objects; else recorded anew from ``inputs()``."""
+        arguments come from) are the same objects. Where they are not, a launch of the same kernel
+        recorded for ``name`` is updated in place: only the arguments that differ are packed
+        again (a moving light's launch changes its frame, constants and a few arrays each frame;
+        packing all twenty is most of its host time), else it is recorded anew from ``inputs()``.
+        A launch handed out earlier for ``name`` is then this frame's: the caller replays the
+        last frame's ops only while nothing was recorded since (Renderer's memo)."""
         hit = self._launches.get(name)
-        if hit is None or len(hit[0]) != len(owners) or any(a is not b for a, b in zip(hit[0], owners)):
+        if hit is not None and len(hit.owners) == len(owners) and all(a is b for a, b in zip(hit.owners, owners)):
+            return hit.cmd
+        args = inputs()
+        if hit is not None and hit.cmd.kernel is kernel and hit.block_dim == block_dim and len(hit.args) == len(args):
+            hit.cmd.set_dim(dim)
+            for i, (a, b) in enumerate(zip(args, hit.args)):
+                if not _same_argument(a, b):
+                    hit.cmd.set_param_at_index(i, a)
+        else:
             if len(self._launches) > 256:
                 self._launches = {}
-            cmd = wp.launch(kernel, dim=dim, inputs=inputs(), device=self.device, record_cmd=True,
-                            block_dim=block_dim)
-            hit = (owners, cmd)
-            self._launches[name] = hit
-        return hit[1]
+            cmd = wp.launch(kernel, dim=dim, inputs=args, device=self.device, record_cmd=True, block_dim=block_dim)
+            hit = self._launches[name] = _Recorded(cmd=cmd, block_dim=block_dim, owners=owners, args=args)
+        hit.owners, hit.args = owners, args
+        return hit.cmd
 
     def rerun(self, ops: list, graph):
         """``ops`` again: as ``graph`` if given, else captured as a graph now (their first run is

@@ -20,8 +20,23 @@ from .light import Uberlight
 from .scene import Camera
 
 
+_SHAPES: dict = {}  # light_halfspaces by the light's shape (a moving light's are the same every frame)
+
+
 def light_halfspaces(light: Uberlight) -> np.ndarray:
-    """(6, 4) rows h with h . (p, 1) <= 0 inside, in light space."""
+    """(6, 4) rows h with h . (p, 1) <= 0 inside, in light space (read-only: shared)."""
+    key = (light.type, light.parallelrays) + tuple(float(x).hex() for x in (
+        *light.depth_range, light.outer_width, light.outer_height, light.shearx, light.sheary))
+    hit = _SHAPES.get(key)
+    if hit is None:
+        if len(_SHAPES) > 64:
+            _SHAPES.clear()
+        hit = _SHAPES[key] = _light_halfspaces(light)
+        hit.flags.writeable = False
+    return hit
+
+
+def _light_halfspaces(light: Uberlight) -> np.ndarray:
     z0, z1 = light.depth_range
     if light.type == "omni":
         r = z1
@@ -51,8 +66,10 @@ def light_to_camera(light: Uberlight, cam: Camera) -> np.ndarray:
 
 def halfspaces_in_camera(light: Uberlight, cam: Camera) -> np.ndarray:
     h = light_halfspaces(light) @ light_to_camera(light, cam)
-    # normalise rows so tolerances below are in units of length
-    return h / np.linalg.norm(h[:, :3], axis=1, keepdims=True)
+    # normalise rows so tolerances below are in units of length (np.linalg.norm's sums, without
+    # its checks: a moving light's footprint is made every frame)
+    n = h[:, :3]
+    return h / np.sqrt(np.add.reduce(n * n, axis=1, keepdims=True))
 
 
 _TRIPLES: dict = {}

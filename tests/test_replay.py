@@ -287,3 +287,61 @@ def test_kept_lights_launched_while_a_moved_one_is_set_up(chunks):
         # the lamp before the sun, or beside it alone, was launched early in each frame after the first
         assert R.counters.kept_lights_early == (2 if order in ("sun lamp", "lamp sun", "lamp sun lamp2") else
                                                 4 if order == "lamp lamp2 sun" else 0), order
+
+
+@pytest.mark.parametrize("name", ["dusty_room", "stage_spot", "lantern_omni", "sun_sweep"])
+def test_a_moved_lights_kept_launch_and_params_equal_ones_made_anew(name):
+    """A light that only moved takes its LightParams from those kept for its shape, with the new
+    shadow map set (light_params), and its recorded launch is updated in place rather than
+    recorded anew (Replay.record). Its params equal to_params of its constants byte for byte,
+    and each frame, a move back to the first place included, equals a fresh Renderer's."""
+    import dataclasses
+
+    from fogvol.uberlight import light_constants, to_params
+
+    sc = small(fv.load_scene(scene_path(name)), 24, 14)
+    first = sc.lights[0]
+    first = first.replace(shadow=dataclasses.replace(first.shadow, resolution=16))
+    opts = RenderOptions(replay=True, graphs=False)
+    R = Renderer(sc, threads=1, options=opts)
+    for step in (0, 1, 2, 0):
+        moved = first.replace(position=tuple(np.add(first.position, (0.01 * step, 0.005 * step, 0.0))))
+        scene = sc.replace(lights=[moved] + list(sc.lights[1:]))
+        R.set_scene(scene)
+        got = R.render(planes=12)
+        want = Renderer(scene, threads=1, options=opts).render(planes=12)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog), step
+        setup = R.light_setups()[0]
+        if setup is None:
+            continue
+        sm = R._shadow_map(moved) if R.has_mesh and moved.shadow.enabled else None
+        anew = to_params(moved, light_constants(moved, setup.features, sm), R.device, R._uploads)
+        assert bytes(setup.params._ctype) == bytes(anew._ctype), step
+        assert setup.params.shadow is not None and setup.params.nblockers == anew.nblockers
+        assert bytes(setup.frame._ctype) == bytes(_frame_field_by_field(moved, scene, setup, sm)._ctype), step
+        assert (setup.frame.count, setup.frame.start) == (setup.planes.count, setup.planes.start)
+
+
+def _frame_field_by_field(light, scene, setup, sm):
+    """The LightFrame of a light's set-up, each field set on its own from its definition."""
+    from fogvol.render.device import LightFrame
+    from fogvol.render.values import medium_constants, set_medium
+
+    rs, med = scene.render, scene.medium
+    fr = LightFrame()
+    m = np.linalg.inv(light.to_world) @ scene.camera.to_world  # camera space -> light space
+    fr.origin = wp.vec3(*m[:3, 3])
+    fr.dir_f, fr.dir_x, fr.dir_y = wp.vec3(*-m[:3, 2]), wp.vec3(*m[:3, 0]), wp.vec3(*m[:3, 1])
+    fr.to_light = wp.mat33(*np.linalg.inv(light.to_world)[:3, :3].ravel())
+    for i, h in enumerate(setup.footprint.halfspaces):
+        setattr(fr, f"clip{i}", wp.vec4(*h))
+    ps = setup.planes
+    fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
+    fr.inv_spacing = float(np.float32(1.0) / np.float32(ps.spacing))
+    fr.jitter, fr.fog, fr.sigma_t = int(rs.jitter), int(light.volumetric), med.sigma_t
+    set_medium(fr, medium_constants(med, light, rs.precision, rs.rounding))
+    fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
+    omni = light.type == "omni"
+    fr.reach = light.depth_range[1] * (1.0 + RenderOptions().reach_margin) if omni else 0.0
+    fr.fall_h = light.falloffdist
+    return fr

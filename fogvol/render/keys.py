@@ -9,6 +9,7 @@ import operator
 import numpy as np
 
 _SCALARS = (float, int, str, bool, type(None))
+PLACEMENT = frozenset(("position", "aim", "up", "matrix", "to_world"))  # a light's (see unplaced)
 
 
 def _key(obj):
@@ -104,3 +105,10 @@ class SceneKeys:
         token = _Token(_key(obj))
         self._memo[id(obj)] = (obj, dict(fields), probes, token)  # obj is kept, so its id stays its own
         return token
+
+    def unplaced(self, light) -> tuple:
+        """The light's key without the fields that place it (position, aim, up, matrix and the
+        to_world made of them): equal for a light that only moved."""
+        names = [k for k in vars(light) if k[0] != "_"]
+        return tuple(v for k, v in zip(names, self(light).key[1:]) if k not in PLACEMENT)
+

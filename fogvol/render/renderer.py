@@ -68,6 +68,7 @@ class Renderer:
         self._maps = Kept(8)  # shadow maps by the light placement and shape they were made for
         self._uploads: dict = {}  # textures already on the device
         self._setup_cache = Kept(8)
+        self._params = Kept(8)  # LightParams by what they are made of but the shadow map (light_params)
         self._view_cache = None
         self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
         self._settings_kept = None  # (key, FrameSettings) of the last frame (see _settings)
@@ -117,6 +118,7 @@ class Renderer:
         self._maps.clear()
         self._gbuffer = None
         self._setup_cache.clear()
+        self._params.clear()
         self._replay.clear()
 
     def _upload_meshes(self):
@@ -294,7 +296,7 @@ class Renderer:
                             {i for i, p in zip(missing, placed) if p.planes is not None})
             ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
                                has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
-                               unused=self._unused)
+                               unused=self._unused, keys=self.keys, params=self._params)
             for i, p in zip(missing, placed):
                 light = sc.lights[i]
                 setup = None
@@ -516,6 +518,7 @@ class Renderer:
                 self.counters.graphs_captured += graph is not None and m.graph is None
                 m.graph = graph
                 return self._result(t0, m.buffers.outputs(), to_host, fs, [st.copy() for st in m.light_stats])
+        self._memo = None  # its launches may be updated in place for this frame (Replay.record)
         b = self._frame_buffers(sc.camera.width, sc.camera.height)
         ops = [b.layers, b.counters]
         # The primary rays depend on the camera and the meshes only: a frame that changes neither

@@ -13,7 +13,9 @@ from .. import planes as PL
 from ..launch import Bands, Chunks, chunks_for, planes_in
 from ..light import Uberlight
 from ..options import RenderOptions
-from ..uberlight import Features, LightParams, features_of, light_constants, to_params
+from ..uberlight import Features, LightParams, cookie_texture, features_of, light_constants, to_params
+from ..structs import copy_struct
+from ..uberlight.params import set_shadow
 from .device import LightFrame, View
 from .footprint import Footprints
 from .kernels import SPAN, rect_extent, rect_max
@@ -139,12 +141,38 @@ class SetupContext:
     bands: Bands  # a CPU's row bands (the shadow map's bounds are made in them)
     uploads: dict  # textures already on the device
     unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
+    keys: object = None  # the Renderer's SceneKeys (with params: see light_params)
+    params: object = None  # a Kept store of LightParams by what they are made of but the shadow map
 
 
 def inverse_square(light: Uberlight) -> bool:
     """Whether the light's fog falls off as the inverse square of the distance to a point: an
     omni light or a spot, not parallel rays, with falloff 2 beyond a falloffdist > 0."""
     return (light.volumetric and not light.parallelrays and light.falloff == 2.0 and light.falloffdist > 0.0)
+
+
+def light_params(light: Uberlight, F: Features, sm, ctx: SetupContext) -> LightParams:
+    """to_params of the light's constants. A light that only moved has the same ones but for its
+    shadow map's texels (and a blocker's place in its space, so a light with blockers is made
+    anew): its params are then a copy of those kept for its shape, with the new map set
+    (fogvol.structs)."""
+    if ctx.params is None or light.blockers:
+        return to_params(light, light_constants(light, F, sm), ctx.device, ctx.uploads)
+    geometry = None if sm is None else (sm.mapping, sm.slope, sm.offset, sm.resolution, sm.device_depth.shape,
+                                        sm.depth is None)
+    cookie = None if light.cookie is None else id(cookie_texture(light))
+    key = (ctx.keys.unplaced(light), F, geometry, cookie, str(ctx.device))
+    kept = ctx.params.get(key)
+    if kept is None:
+        lp = to_params(light, light_constants(light, F, sm), ctx.device, ctx.uploads)
+        ctx.params.put(key, lp)
+        ctx.params.trim()
+        return lp
+    lp = copy_struct(kept)
+    if sm is not None:
+        bounds = sm.bounds(F.bounds_block) if F.footprint_bounds else None
+        set_shadow(lp, sm.device_depth if sm.depth is None else sm.depth, bounds, ctx.device, ctx.uploads)
+    return lp
 
 
 def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: FrameSettings, shadow_map) -> LightSetup:
@@ -154,7 +182,7 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
                     cpu=options.cpu_variant(dev), options=options)
     if shadow_map is not None and F.footprint_bounds:
         shadow_map.bounds(F.bounds_block, ctx.bands)  # kept with the map; light_constants reads it
-    lp = to_params(light, light_constants(light, F, shadow_map), dev, ctx.uploads)
+    lp = light_params(light, F, shadow_map, ctx)
     fp, ps = placed.footprint, placed.planes
     fr = light_frame(light, ctx.cam, fp, ps, ctx.medium, fs.precision, fs.rounding, shadow_map, fs.jitter,
                      options.reach_margin)

@@ -13,7 +13,9 @@ from ..constants import LIMITS, LOG2E
 from ..light import Uberlight
 from ..precision import round_to
 from ..scene import Camera
+from ..structs import copy_struct, float_run, floats_of
 from .device import LightFrame, Split, View
+from .store import Kept
 
 
 def make_view(cam: Camera) -> View:
@@ -56,6 +58,11 @@ _MEDIUM: dict = {}  # medium_constants by the exact values they are made from
 def medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:
     """The medium's shader constants for one light (rounded to the shader precision); kept by the
     exact bits of what they depend on (a moving light's frame needs them every frame)."""
+    return _medium_entry(medium, light, precision, rounding)[1]
+
+
+def _medium_entry(medium, light: Uberlight, precision: str, rounding: str) -> tuple:
+    # (key, constants): the key is the exact bits of what they depend on
     key = (precision, rounding) + tuple(float(x).hex() for x in (medium.sigma_t, medium.sigma_s, medium.g,
                                                                   light.shearx, light.sheary))
     hit = _MEDIUM.get(key)
@@ -63,7 +70,7 @@ def medium_constants(medium, light: Uberlight, precision: str, rounding: str) ->
         if len(_MEDIUM) > 256:
             _MEDIUM.clear()
         hit = _MEDIUM[key] = _medium_constants(medium, light, precision, rounding)
-    return hit
+    return key, hit
 
 
 def _medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:
@@ -82,30 +89,41 @@ def set_medium(fr: LightFrame, mc: dict):
     fr.par_dir = wp.vec3(*mc["par_dir"])
 
 
+_PLACED = float_run(LightFrame, "origin", "clip5")  # the fields that a moved light changes, in order
+_FRAMES = Kept(16)  # LightFrames by what they hold but the light's placement and planes (light_frame)
+
+
 def light_frame(light: Uberlight, cam: Camera, fp: PL.LightFootprint, ps: PL.PlaneSet, medium, precision: str,
                 rounding: str, sm, jitter: bool, reach_margin: float) -> LightFrame:
     """A light's frame for the plane kernel: its placement seen from the camera, its clip planes,
-    its planes' spacing, the medium's constants and the shadow map's footprint (``sm`` or None)."""
-    fr = LightFrame()
-    to_light = light.to_light
-    m = to_light @ cam.to_world  # PL.light_to_camera
-    r = m[:3, :3].T.tolist()  # (Python floats: Warp converts them faster than NumPy's)
-    fr.origin = wp.vec3(*m[:3, 3].tolist())
-    fr.dir_f = wp.vec3(-r[2][0], -r[2][1], -r[2][2])
-    fr.dir_x = wp.vec3(*r[0])
-    fr.dir_y = wp.vec3(*r[1])
-    fr.to_light = wp.mat33(*to_light[:3, :3].astype(np.float32).ravel().tolist())
-    for i, h in enumerate(fp.halfspaces.tolist()):
-        setattr(fr, f"clip{i}", wp.vec4(*h))
-    fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
-    fr.inv_spacing = float(np.float32(1.0) / np.float32(ps.spacing))
-    fr.jitter = int(jitter)
-    fr.fog = int(light.volumetric)
-    fr.sigma_t = medium.sigma_t
-    set_medium(fr, medium_constants(medium, light, precision, rounding))
-    fr.footprint = wp.vec2(*(np.asarray(sm.footprint) * light.shadow.slopebias)) if sm is not None else wp.vec2(0.0)
+    its planes' spacing, the medium's constants and the shadow map's footprint (``sm`` or None).
+    A copy of a kept frame with the placement and planes set: the rest stays while a light moves."""
+    mkey, mc = _medium_entry(medium, light, precision, rounding)
+    footprint = (0.0, 0.0) if sm is None else tuple(float(x) * light.shadow.slopebias for x in sm.footprint)
     # the margin is far above the rounding of the shader's distance in any precision (fp16:
     # 2^-11), so no fragment it leaves out has a nonzero depth window
-    fr.reach = light.depth_range[1] * (1.0 + reach_margin) if light.type == "omni" else 0.0
-    fr.fall_h = light.falloffdist
+    reach = light.depth_range[1] * (1.0 + reach_margin) if light.type == "omni" else 0.0
+    key = (mkey, bool(jitter), light.volumetric) + tuple(float(x).hex() for x in (
+        medium.sigma_t, footprint[0], footprint[1], reach, light.falloffdist))
+    kept = _FRAMES.get(key)
+    if kept is None:
+        kept = LightFrame()
+        kept.jitter = int(jitter)
+        kept.fog = int(light.volumetric)
+        kept.sigma_t = medium.sigma_t
+        set_medium(kept, mc)
+        kept.footprint = wp.vec2(*footprint)
+        kept.reach = reach
+        kept.fall_h = light.falloffdist
+        _FRAMES.put(key, kept)
+        _FRAMES.trim()
+    fr = copy_struct(kept)
+    to_light = light.to_light
+    m = to_light @ cam.to_world  # PL.light_to_camera
+    # origin, dir_f, dir_x, dir_y: the camera in light space, and a ray's direction per unit view
+    # depth = dir_f + sx dir_x + sy dir_y; to_light's rotation; the six clip planes
+    floats_of(fr, _PLACED)[:] = np.concatenate((m[:3, 3], -m[:3, 2], m[:3, 0], m[:3, 1], to_light[:3, :3].ravel(),
+                                                 fp.halfspaces.ravel()))
+    fr.start, fr.spacing, fr.count = ps.start, ps.spacing, ps.count
+    fr.inv_spacing = float(np.float32(1.0) / np.float32(ps.spacing))
     return fr

@@ -103,20 +103,7 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     tex = lc.textures
     p.cookie = _upload(tex["cookie"], wp.vec3, device, cache)
     p.noise = _upload(tex["noise"], float, device, cache)
-    sm = tex["shadow"]
-    if isinstance(sm, wp.array):
-        p.shadow = sm.reshape((sm.shape[0] * sm.shape[1], sm.shape[2])) if sm.ndim == 3 else sm
-    elif sm is NO_SHADOW:
-        p.shadow = _upload(sm, float, device, cache)
-    else:
-        sm = np.asarray(sm, np.float32)
-        p.shadow = wp.array(sm.reshape(-1, sm.shape[-1]), dtype=float, device=device)
-    bounds = tex.get("shadow_bounds")
-    if bounds is None:
-        p.shadow_bounds = _kept(("no bounds", str(device)), cache,
-                                lambda: wp.zeros((1, 1), dtype=wp.uint32, device=device))
-    else:
-        p.shadow_bounds = bounds if bounds.device == wp.get_device(device) else bounds.to(device)
+    set_shadow(p, tex["shadow"], tex.get("shadow_bounds"), device, cache)
     rnd = lambda v: tuple(float(x) for x in round_to(np.asarray(v, np.float64), f.precision, f.rounding))  # noqa: E731
     blk = []
     for b in lc.blockers:
@@ -139,6 +126,23 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
 
 
 _FIELDS: dict = {}  # the fields' values by the constants they are made from
+
+
+def set_shadow(p: LightParams, sm, bounds, device, cache: dict | None = None):
+    """``p``'s shadow map: a device array (faces, res, res) or (res, res), a host array, or
+    NO_SHADOW; and the footprints' bounds of its blocks (None: none)."""
+    if isinstance(sm, wp.array):
+        p.shadow = sm.reshape((sm.shape[0] * sm.shape[1], sm.shape[2])) if sm.ndim == 3 else sm
+    elif sm is NO_SHADOW:
+        p.shadow = _upload(sm, float, device, cache)
+    else:
+        sm = np.asarray(sm, np.float32)
+        p.shadow = wp.array(sm.reshape(-1, sm.shape[-1]), dtype=float, device=device)
+    if bounds is None:
+        p.shadow_bounds = _kept(("no bounds", str(device)), cache,
+                                lambda: wp.zeros((1, 1), dtype=wp.uint32, device=device))
+    else:
+        p.shadow_bounds = bounds if bounds.device == wp.get_device(device) else bounds.to(device)
 
 
 def _constant_fields(lc: LightConstants) -> list:
