@@ -41,8 +41,8 @@ def timed(fn, sync, n: int) -> tuple:
 
 # the host stages of a moving frame, timed by wrapping the functions that make them
 STAGES = (("fogvol.render.renderer", None, "place_lights"), ("fogvol.render.renderer", None, "make_setup"),
-          ("fogvol.render.setup.PL", None, "footprint"), ("fogvol.render.setup", None, "light_frame"),
-          ("fogvol.render.setup", None, "to_params"), ("fogvol.render.setup", None, "chunks_for"),
+          ("fogvol.render.setup.PL", None, "place_planes"), ("fogvol.render.setup", None, "light_frame"),
+          ("fogvol.render.setup", None, "light_params"), ("fogvol.render.setup", None, "chunks_for"),
           ("fogvol.render.setup", None, "planes_in"), ("fogvol.render.renderer", "Renderer", "_shadow_map"),
           ("fogvol.render.renderer", "Renderer", "_record_lights"), ("fogvol.render.renderer", None, "run_ops"),
           ("fogvol.render.renderer", "Renderer", "_result"), ("fogvol.render.renderer", "Renderer", "set_scene"))
@@ -158,7 +158,8 @@ def main():
         sync()
 
     stages = Table(["stage", "host ms (median)"], title="a moving frame's host time by stage (nested: "
-                   "footprint and planes_in are in place_lights; light_frame, to_params and chunks_for in make_setup)")
+                   "place_planes, planes_in and the shadow map in place_lights; light_frame, light_params and chunks_for in "
+                   "make_setup)")
     frame_ms = []
 
     def whole(i):
@@ -176,13 +177,16 @@ def main():
 
         small = sc.replace(camera=sc.camera.replace(resolution=(320, 180)))
         gpu, cpu = Renderer(small, device=args.device), Renderer(small, device="cpu")
-        check = Table(["moved frame", "beauty vs CPU (rel. RMSE)", "fog vs CPU"], title="320x180 / 64 planes")
-        for i in range(4):
+        check = Table(["moved frame", "beauty vs CPU (rel. RMSE)", "fog vs CPU", "beauty vs a fresh GPU Renderer's"],
+                      title="320x180 / 64 planes (a fresh Renderer sets every light up anew: max abs difference)")
+        for i in (0, 1, 2, 3, 0):
             scene = moved_light(small, 40 * i)
             gpu.set_scene(scene)
             cpu.set_scene(scene)
             a, b = gpu.render(planes=64), cpu.render(planes=64)
-            check.row(str(i), f"{relative_rmse(a.beauty, b.beauty):.1e}", f"{relative_rmse(a.fog, b.fog):.1e}")
+            fresh = Renderer(scene, device=args.device).render(planes=64)
+            check.row(str(i), f"{relative_rmse(a.beauty, b.beauty):.1e}", f"{relative_rmse(a.fog, b.fog):.1e}",
+                      f"{np.max(np.abs(a.beauty - fresh.beauty)):.1e}")
         gpu.close()
         cpu.close()
 

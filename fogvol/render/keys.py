@@ -10,6 +10,7 @@ import numpy as np
 
 _SCALARS = (float, int, str, bool, type(None))
 PLACEMENT = frozenset(("position", "aim", "up", "matrix", "to_world"))  # a light's (see unplaced)
+_UNPLACED: dict = {}  # SceneKeys.unplaced's key positions by an object's field names
 
 
 def _key(obj):
@@ -109,6 +110,11 @@ class SceneKeys:
     def unplaced(self, light) -> tuple:
         """The light's key without the fields that place it (position, aim, up, matrix and the
         to_world made of them): equal for a light that only moved."""
-        names = [k for k in vars(light) if k[0] != "_"]
-        return tuple(v for k, v in zip(names, self(light).key[1:]) if k not in PLACEMENT)
+        names = tuple(vars(light))
+        kept = _UNPLACED.get(names)
+        if kept is None:  # the key's positions of the other fields (see _key), by the field names
+            public = [k for k in names if k[0] != "_"]
+            kept = _UNPLACED[names] = tuple(i + 1 for i, k in enumerate(public) if k not in PLACEMENT)
+        key = self(light).key
+        return tuple(key[i] for i in kept)
 

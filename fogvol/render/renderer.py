@@ -29,7 +29,7 @@ from .kernels import add_partials, composite, primary_rays
 from .keys import SceneKeys
 from .multisample import Guide, Multisample, clear_listed, coherence, list_length, select
 from .result import LightStats, RenderResult
-from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights
+from .setup import FrameSettings, LightSetup, SetupContext, Staging, make_setup, place_lights
 from .split_frame import SplitFrames
 from .store import Kept
 from .values import make_split, make_view
@@ -71,6 +71,7 @@ class Renderer:
         self._params = Kept(8)  # LightParams by what they are made of but the shadow map (light_params)
         self._view_cache = None
         self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
+        self._staging = (Staging(self.device), Staging(self.device, wp.vec4))  # the placement's (extents, clips)
         self._settings_kept = None  # (key, FrameSettings) of the last frame (see _settings)
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
@@ -287,9 +288,18 @@ class Renderer:
         if missing:
             if before_place is not None:
                 before_place()  # the depth buffer is read for the planes' far end
+            maps = {}
+
+            def early_maps(fps):  # queued before the host waits for the placement's depth read-back
+                for i, fp in zip(missing, fps):
+                    light = sc.lights[i]
+                    if fp.visible and self.has_mesh and light.shadow.enabled:
+                        maps[i] = self._shadow_map(light)
+
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device,
-                                  rows_up_to=chunked_up_to(self.options, self.device), footprints=self._footprints)
+                                  rows_up_to=chunked_up_to(self.options, self.device), footprints=self._footprints,
+                                  staging=self._staging, between=early_maps)
             self._compile_seconds += self._footprints.compile_seconds
             if after_place is not None:
                 after_place({i: self._setup_cache.get(k) for i, k in enumerate(full_keys) if i not in missing},
@@ -301,7 +311,7 @@ class Renderer:
                 light = sc.lights[i]
                 setup = None
                 if p.planes is not None:
-                    sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
+                    sm = maps.get(i) if self.has_mesh and light.shadow.enabled else None
                     setup = make_setup(light, p, ctx, fs, sm)
                     self.counters.lights_set_up += 1
                     bd = self.options.cuda_block_dim if self.device.is_cuda else None

@@ -13,7 +13,7 @@ from .. import planes as PL
 from ..launch import Bands, Chunks, chunks_for, planes_in
 from ..light import Uberlight
 from ..options import RenderOptions
-from ..uberlight import Features, LightParams, cookie_texture, features_of, light_constants, to_params
+from ..uberlight import Features, LightParams, features_of, light_constants, to_params
 from ..structs import copy_struct
 from ..uberlight.params import set_shadow
 from .device import LightFrame, View
@@ -81,36 +81,86 @@ class LightSetup:
         return len(self.chunks.table) if self.n_chunks > 1 else y1 - y0
 
 
+class Staging:
+    """A float array on the host and its twin on the device, kept at the largest size asked for:
+    a frame's small upload and read-back with no allocation, through pinned memory on a GPU, so
+    that both are queued with the kernels and the host waits only for the read-back's event (on
+    a CPU the two are one array)."""
+
+    def __init__(self, device, dtype=float):
+        self.device, self.dtype = device, dtype
+        self.host = self.dev = None
+        self.view = np.zeros(0, np.float32)
+
+    def reserve(self, n: int) -> np.ndarray:
+        """The host side's first ``n`` values, to fill (their device twin: ``self.dev``)."""
+        if self.host is None or self.host.shape[0] < n:
+            cuda = self.device.is_cuda
+            self.host = wp.empty(max(n, 64), dtype=self.dtype, device="cpu", pinned=cuda)
+            self.dev = wp.empty(self.host.shape[0], dtype=self.dtype, device=self.device) if cuda else self.host
+            self.view = self.host.numpy()
+            if self.view.ndim > 1:
+                self.view = self.view.reshape(self.view.shape[0], -1)
+        return self.view[:n]
+
+    def upload(self, n: int):
+        if self.dev is not self.host:
+            wp.copy(self.dev, self.host, count=n)
+
+    def download(self, n: int):
+        """Queue the device's first ``n`` values back to the host (see wait)."""
+        if self.dev is not self.host:
+            wp.copy(self.host, self.dev, count=n)
+            self._event = wp.get_stream(self.device).record_event()
+
+    def wait(self):
+        """Wait for what download queued (and the work before it), not for what was queued since."""
+        if self.dev is not self.host:
+            wp.synchronize_event(self._event)
+
+
 def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, placement: str, device,
-                 rows_up_to: int | None = None, footprints: Footprints | None = None) -> list:
+                 rows_up_to: int | None = None, footprints: Footprints | None = None, staging: tuple | None = None,
+                 between=None) -> list:
     """A Placement per light: its planes through its volume inside the camera frustum and in front
     of the farthest surface seen inside its scissor; for a light whose scissor has at most
     ``rows_up_to`` pixels, each row's plane bound from the span of its pixels' clipped rays (the
     split of its planes over threads is made from them). One depth pass per light, one read-back
-    for all. ``footprints``: the caller's kept Footprints (fogvol.render.footprint)."""
+    for all. ``footprints``: the caller's kept Footprints (fogvol.render.footprint); ``staging``:
+    its kept (extents, clips) Staging; ``between(footprints)``: called once the depth passes and
+    their read-back are queued, before the host waits for them (a GPU frame queues its shadow
+    maps there, so that the read-back does not wait for them nor they for the placement)."""
     fps = (footprints or Footprints())(lights, cam)
+    ext_st, clip_st = staging or (Staging(wp.get_device(device)), Staging(wp.get_device(device), wp.vec4))
     rows = [rows_up_to is not None and fp.visible and fp.pixels <= rows_up_to for fp in fps]
     n = max(len(lights), 1)
     at = [n] * (len(lights) + 1)  # where each light's rows begin in ext
     for i, fp in enumerate(fps):
         at[i + 1] = at[i] + (2 * (fp.rect[3] - fp.rect[1]) if rows[i] else 0)
-    ext = np.zeros(at[-1], np.float32)
+    ext = ext_st.reserve(at[-1])
+    ext[:n] = 0.0
     for i, fp in enumerate(fps):
         h = (at[i + 1] - at[i]) // 2
         ext[at[i]:at[i] + h], ext[at[i] + h:at[i + 1]] = np.inf, -np.inf
-    ext = wp.array(ext, dtype=float, device=device)
-    clips = (wp.array(np.concatenate([fp.halfspaces for fp in fps]).astype(np.float32), dtype=wp.vec4,
-                      device=device) if any(rows) else None)
+    ext_st.upload(at[-1])
+    clips = None
+    if any(rows):
+        clip_st.reserve(6 * len(fps))[:] = np.concatenate([fp.halfspaces for fp in fps])
+        clip_st.upload(6 * len(fps))
+        clips = clip_st.dev
     for i, fp in enumerate(fps):
         if fp.visible:
             x0, y0, x1, y1 = fp.rect
             dim = (y1 - y0, -(-(x1 - x0) // SPAN))
             if rows[i]:
-                wp.launch(rect_extent, dim=dim, inputs=[view, depth, x0, y0, x1, i, clips, at[i], y1 - y0, ext],
-                          device=device)
+                wp.launch(rect_extent, dim=dim, inputs=[view, depth, x0, y0, x1, i, clips, at[i], y1 - y0,
+                                                        ext_st.dev], device=device)
             else:
-                wp.launch(rect_max, dim=dim, inputs=[depth, x0, y0, x1, i, ext], device=device)
-    ext = ext.numpy()
+                wp.launch(rect_max, dim=dim, inputs=[depth, x0, y0, x1, i, ext_st.dev], device=device)
+    ext_st.download(at[-1])
+    if between is not None:
+        between(fps)
+    ext_st.wait()
     out = []
     for i, (light, fp) in enumerate(zip(lights, fps)):
         if not fp.visible:
@@ -160,8 +210,8 @@ def light_params(light: Uberlight, F: Features, sm, ctx: SetupContext) -> LightP
         return to_params(light, light_constants(light, F, sm), ctx.device, ctx.uploads)
     geometry = None if sm is None else (sm.mapping, sm.slope, sm.offset, sm.resolution, sm.device_depth.shape,
                                         sm.depth is None)
-    cookie = None if light.cookie is None else id(cookie_texture(light))
-    key = (ctx.keys.unplaced(light), F, geometry, cookie, str(ctx.device))
+    # (the cookie is in the light's key by its path or array, as in the set-up's own key)
+    key = (ctx.keys.unplaced(light), F, geometry, str(ctx.device))
     kept = ctx.params.get(key)
     if kept is None:
         lp = to_params(light, light_constants(light, F, sm), ctx.device, ctx.uploads)
