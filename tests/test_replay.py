@@ -345,3 +345,33 @@ def _frame_field_by_field(light, scene, setup, sm):
     fr.reach = light.depth_range[1] * (1.0 + RenderOptions().reach_margin) if omni else 0.0
     fr.fall_h = light.falloffdist
     return fr
+
+
+def test_a_kept_chunked_light_launched_before_a_hidden_moved_one_is_placed():
+    """A GPU frame launches the lights it kept while the placement's depth read-back is on its
+    way, before it knows which new lights are seen: a moved light whose volume is in view but
+    behind a wall proves unseen, so the kept chunked light launched beside it, its chunks' sums
+    run as for a light that is not the last, is the frame's last light; the composite must not
+    add its chunks again. Each frame equals a fresh Renderer's, bit for bit."""
+    import trimesh
+
+    import fogvol.planes as PL
+
+    cam = fv.Camera(position=(0, 1, 8), look_at=(0, 1, 0), fov=50, resolution=(48, 27), near=0.1, far=100)
+    front = fv.Uberlight(position=(0.5, 1.5, 5), aim=(0, 1, 0), width=0.15, height=0.1, intensity=10, cuton=0.2)
+    behind = fv.Uberlight(position=(0, 1, -6), aim=(0, 1, -20), width=0.3, height=0.3, intensity=10, cuton=0.5)
+    wall = fv.Mesh(mesh=trimesh.creation.box(extents=(40, 40, 0.1)))
+    sc = fv.Scene(camera=cam, medium=fv.Medium(sigma_s=0.08, sigma_a=0.01), lights=[front, behind], meshes=[wall])
+    opts = RenderOptions(replay=True, graphs=False, plane_chunks=3)
+    R = Renderer(sc, threads=1, options=opts)
+    for step in range(3):
+        moved = behind.replace(position=(0.01 * step, 1, -6))
+        assert PL.footprint(moved, cam).visible
+        scene = sc.replace(lights=[front, moved])
+        R.set_scene(scene)
+        got = R.render(planes=16)
+        kept, hidden = R.light_setups()
+        assert kept is not None and kept.n_chunks > 1 and hidden is None
+        want = Renderer(scene, threads=1, options=opts).render(planes=16)
+        assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog), step
+    assert R.counters.kept_lights_early == 2

@@ -29,7 +29,8 @@ from .kernels import add_partials, composite, primary_rays
 from .keys import SceneKeys
 from .multisample import Guide, Multisample, clear_listed, coherence, list_length, select
 from .result import LightStats, RenderResult
-from .setup import FrameSettings, LightSetup, SetupContext, Staging, make_setup, place_lights
+from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights, prepare_light
+from .transfer import Staging, Uploads
 from .split_frame import SplitFrames
 from .store import Kept
 from .values import make_split, make_view
@@ -72,6 +73,7 @@ class Renderer:
         self._view_cache = None
         self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
         self._staging = (Staging(self.device), Staging(self.device, wp.vec4))  # the placement's (extents, clips)
+        self._uploader = Uploads(self.device)  # set-ups' small arrays
         self._settings_kept = None  # (key, FrameSettings) of the last frame (see _settings)
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
@@ -278,8 +280,9 @@ class Renderer:
         """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
         and settings stay the same, so a repeated frame spends its host time on launches only.
         Where some are made anew: ``before_place()`` before the depth buffer is read for their
-        planes, and ``after_place(kept, seen)`` once they are placed, with the kept lights' setups
-        by index and the indices of the new lights that are seen."""
+        planes, and ``after_place(kept, seen, placed)`` with the kept lights' setups by index and
+        new lights' indices: once the placement's read-back is queued (placed=False; the new
+        lights whose volume is in view) and once they are placed (True; those that are seen)."""
         sc = self.scene
         full_keys = [(lk, keys.camera, keys.medium, self._geometry, fs) for lk in keys.lights]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
@@ -288,31 +291,33 @@ class Renderer:
         if missing:
             if before_place is not None:
                 before_place()  # the depth buffer is read for the planes' far end
-            maps = {}
+            kept = {i: self._setup_cache.get(k) for i, k in enumerate(full_keys) if i not in missing}
+            ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
+                               has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
+                               unused=self._unused, keys=self.keys, params=self._params,
+                               uploader=self._uploader)
+            prepared = {}
 
-            def early_maps(fps):  # queued before the host waits for the placement's depth read-back
-                for i, fp in zip(missing, fps):
+            def before_wait(fps):  # while the placement's depth read-back is on its way
+                visible = {i for i, fp in zip(missing, fps) if fp.visible}
+                if after_place is not None:
+                    after_place(kept, visible, placed=False)
+                for i in sorted(visible):
                     light = sc.lights[i]
-                    if fp.visible and self.has_mesh and light.shadow.enabled:
-                        maps[i] = self._shadow_map(light)
+                    sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
+                    prepared[i] = prepare_light(light, ctx, fs, sm)
 
             placed = place_lights([sc.lights[i] for i in missing], sc.camera, self.view(keys.camera), depth,
                                   fs.planes, fs.placement, self.device,
                                   rows_up_to=chunked_up_to(self.options, self.device), footprints=self._footprints,
-                                  staging=self._staging, between=early_maps)
+                                  staging=self._staging, between=before_wait)
             self._compile_seconds += self._footprints.compile_seconds
             if after_place is not None:
-                after_place({i: self._setup_cache.get(k) for i, k in enumerate(full_keys) if i not in missing},
-                            {i for i, p in zip(missing, placed) if p.planes is not None})
-            ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
-                               has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
-                               unused=self._unused, keys=self.keys, params=self._params)
+                after_place(kept, {i for i, p in zip(missing, placed) if p.planes is not None}, placed=True)
             for i, p in zip(missing, placed):
-                light = sc.lights[i]
                 setup = None
                 if p.planes is not None:
-                    sm = maps.get(i) if self.has_mesh and light.shadow.enabled else None
-                    setup = make_setup(light, p, ctx, fs, sm)
+                    setup = make_setup(sc.lights[i], p, ctx, fs, prepared[i])
                     self.counters.lights_set_up += 1
                     bd = self.options.cuda_block_dim if self.device.is_cuda else None
                     self._compile_seconds += load(setup.kernel, self.device, bd, setup.features.describe())
@@ -549,22 +554,30 @@ class Renderer:
             flushed.append(True)  # the ops are no longer the whole frame's
 
         early: set = set()
+        summed: set = set()  # the early lights whose chunks' sums ran (the composite must not fold them)
 
-        def launch_kept(kept: dict, seen_new: set):
+        def launch_kept(kept: dict, seen_new: set, placed: bool):
             # the kept lights' planes run while the new lights are set up, where that keeps the
-            # order in which the lights add to the fog (two terms add the same either way)
+            # order in which the lights add to the fog (two terms add the same either way). Before
+            # the placement (placed=False) ``seen_new`` holds every new light whose volume is in
+            # view, of which those seen are a part: a light launched then keeps the order for any
+            # of them, and one that may prove the last has its sums run (see summed)
             if self.multisample is not None:
                 return
             seen = sorted({i for i, st in kept.items() if st is not None} | seen_new)
             first_new = min(seen_new, default=len(self.scene.lights))
             for i in seen:
-                if i in kept and (len(seen) <= 2 or i < first_new):
+                if i in kept and i not in early and (len(seen) <= 2 or i < first_new):
                     run_ops(self._light_ops(i, kept[i], view, b, seen[-1]))
                     early.add(i)
+                    if kept[i].n_chunks > 1 and i != seen[-1]:
+                        summed.add(i)
                     self.counters.kept_lights_early += 1
 
         setups = self._last_setups = self._setups(b.depth, fs, keys, before_place=flush, after_place=launch_kept)
         last = self._folded(setups)
+        if last in summed:
+            last = None
         ms = self._multisample_for(setups)
         if ms is None:
             light_stats = self._record_lights(setups, view, b, fs, last, ops, early)

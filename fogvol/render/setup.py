@@ -20,6 +20,7 @@ from .device import LightFrame, View
 from .footprint import Footprints
 from .kernels import SPAN, rect_extent, rect_max
 from .plane_kernel import plane_kernel
+from .transfer import Staging, Uploads
 from .values import light_frame
 
 
@@ -79,44 +80,6 @@ class LightSetup:
     def launch_rows(self) -> int:
         x0, y0, x1, y1 = self.rect
         return len(self.chunks.table) if self.n_chunks > 1 else y1 - y0
-
-
-class Staging:
-    """A float array on the host and its twin on the device, kept at the largest size asked for:
-    a frame's small upload and read-back with no allocation, through pinned memory on a GPU, so
-    that both are queued with the kernels and the host waits only for the read-back's event (on
-    a CPU the two are one array)."""
-
-    def __init__(self, device, dtype=float):
-        self.device, self.dtype = device, dtype
-        self.host = self.dev = None
-        self.view = np.zeros(0, np.float32)
-
-    def reserve(self, n: int) -> np.ndarray:
-        """The host side's first ``n`` values, to fill (their device twin: ``self.dev``)."""
-        if self.host is None or self.host.shape[0] < n:
-            cuda = self.device.is_cuda
-            self.host = wp.empty(max(n, 64), dtype=self.dtype, device="cpu", pinned=cuda)
-            self.dev = wp.empty(self.host.shape[0], dtype=self.dtype, device=self.device) if cuda else self.host
-            self.view = self.host.numpy()
-            if self.view.ndim > 1:
-                self.view = self.view.reshape(self.view.shape[0], -1)
-        return self.view[:n]
-
-    def upload(self, n: int):
-        if self.dev is not self.host:
-            wp.copy(self.dev, self.host, count=n)
-
-    def download(self, n: int):
-        """Queue the device's first ``n`` values back to the host (see wait)."""
-        if self.dev is not self.host:
-            wp.copy(self.host, self.dev, count=n)
-            self._event = wp.get_stream(self.device).record_event()
-
-    def wait(self):
-        """Wait for what download queued (and the work before it), not for what was queued since."""
-        if self.dev is not self.host:
-            wp.synchronize_event(self._event)
 
 
 def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, placement: str, device,
@@ -192,6 +155,7 @@ class SetupContext:
     uploads: dict  # textures already on the device
     unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
     keys: object = None  # the Renderer's SceneKeys (with params: see light_params)
+    uploader: Uploads | None = None  # the Renderer's pinned uploads (None: plain ones)
     params: object = None  # a Kept store of LightParams by what they are made of but the shadow map
 
 
@@ -225,14 +189,32 @@ def light_params(light: Uberlight, F: Features, sm, ctx: SetupContext) -> LightP
     return lp
 
 
-def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: FrameSettings, shadow_map) -> LightSetup:
-    """The set-up of a seen light (``placed.planes`` is not None); ``shadow_map`` or None."""
-    dev, options = ctx.device, ctx.options
+@dataclass(frozen=True)
+class Prepared:
+    """What a light's set-up takes besides its placement (prepare_light)."""
+
+    features: Features
+    params: LightParams
+    shadow_map: object  # fogvol.shadow.ShadowMapData or None
+
+
+def prepare_light(light: Uberlight, ctx: SetupContext, fs: FrameSettings, shadow_map) -> Prepared:
+    """A light's feature set and params, and its shadow map's bounds queued: none of them
+    depends on where its planes go, so a GPU frame makes them while it waits for the placement's
+    depth read-back. ``shadow_map``: the light's, or None."""
+    options = ctx.options
     F = features_of(light, fs.precision, fs.rounding, shadow=ctx.has_mesh, full=fs.full,
-                    cpu=options.cpu_variant(dev), options=options)
+                    cpu=options.cpu_variant(ctx.device), options=options)
     if shadow_map is not None and F.footprint_bounds:
         shadow_map.bounds(F.bounds_block, ctx.bands)  # kept with the map; light_constants reads it
-    lp = light_params(light, F, shadow_map, ctx)
+    return Prepared(features=F, params=light_params(light, F, shadow_map, ctx), shadow_map=shadow_map)
+
+
+def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: FrameSettings,
+               prepared: Prepared) -> LightSetup:
+    """The set-up of a seen light (``placed.planes`` is not None), from prepare_light's part."""
+    dev, options = ctx.device, ctx.options
+    F, lp, shadow_map = prepared.features, prepared.params, prepared.shadow_map
     fp, ps = placed.footprint, placed.planes
     fr = light_frame(light, ctx.cam, fp, ps, ctx.medium, fs.precision, fs.rounding, shadow_map, fs.jitter,
                      options.reach_margin)
@@ -245,11 +227,12 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
                           shadow_samples=fs.shadow_samples, surfaces_only=not light.volumetric)
     b = ps.bounds
     b = np.append(b, b[-1])  # the last slab ends at the last bound for any offset (see slab_start)
-    bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)
+    up = ctx.uploader or Uploads(dev)
+    bounds = up.array(b.astype(np.float32), float)
     partial, table, row_chunks = ctx.unused["partial"], ctx.unused["table"], ctx.unused["rows"]
     if n_chunks > 1:
         partial = wp.empty((n_chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=dev)
-        table = wp.array(chunks.table, dtype=wp.vec4i, device=dev)
-        row_chunks = wp.array(chunks.per_row, dtype=int, device=dev)
+        table = up.array(np.ascontiguousarray(chunks.table, np.int32), wp.vec4i)
+        row_chunks = up.array(np.ascontiguousarray(chunks.per_row, np.int32), int)
     return LightSetup(footprint=fp, planes=ps, features=F, params=lp, frame=fr, kernel=kernel, bounds=bounds,
                       chunks=chunks if n_chunks > 1 else None, partial=partial, table=table, row_chunks=row_chunks)
