@@ -16,6 +16,7 @@ import numpy as np
 from . import fields as F
 from .errors import FieldError
 from .images import MAX_TEXEL, MAX_TEXELS, load_cookie
+from .memo import Memo, read_only
 
 MAX_ROUNDNESS = 10.0  # n = 2/roundness >= 0.2; the star-shaped superellipses beyond are not useful
 MAX_EXTENT = 1.0e3  # a cross-section's half-extent at z = 1 (89.94 degrees off the axis)
@@ -183,18 +184,12 @@ class Uberlight:
         return Uberlight(**keep)
 
 
-_INVERSES: dict = {}  # by the matrix's bytes: a moving light's frame inverts its matrix more than once
+_INVERSES = Memo(64)  # by the matrix's bytes: a moving light's frame inverts its matrix more than once
 
 
 def _inverse(m: np.ndarray) -> np.ndarray:
-    key = m.tobytes()
-    hit = _INVERSES.get(key)
-    if hit is None:
-        if len(_INVERSES) > 64:
-            _INVERSES.clear()
-        hit = _INVERSES[key] = np.linalg.inv(m)
-        hit.flags.writeable = False  # shared by every caller
-    return hit
+    return _INVERSES.get(m.tobytes(), lambda: read_only(np.linalg.inv(m)))
+
 
 
 def _cookie_array(a: np.ndarray) -> np.ndarray:

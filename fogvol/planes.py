@@ -17,23 +17,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .light import Uberlight
+from .memo import Memo, read_only
 from .scene import Camera
 
 
-_SHAPES: dict = {}  # light_halfspaces by the light's shape (a moving light's are the same every frame)
+_SHAPES = Memo(64)  # light_halfspaces by the light's shape (a moving light's are the same every frame)
 
 
 def light_halfspaces(light: Uberlight) -> np.ndarray:
     """(6, 4) rows h with h . (p, 1) <= 0 inside, in light space (read-only: shared)."""
     key = (light.type, light.parallelrays) + tuple(float(x).hex() for x in (
         *light.depth_range, light.outer_width, light.outer_height, light.shearx, light.sheary))
-    hit = _SHAPES.get(key)
-    if hit is None:
-        if len(_SHAPES) > 64:
-            _SHAPES.clear()
-        hit = _SHAPES[key] = _light_halfspaces(light)
-        hit.flags.writeable = False
-    return hit
+    return _SHAPES.get(key, lambda: read_only(_light_halfspaces(light)))
+
 
 
 def _light_halfspaces(light: Uberlight) -> np.ndarray:

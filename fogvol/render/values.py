@@ -11,6 +11,7 @@ import warp as wp
 from .. import planes as PL
 from ..constants import LIMITS, LOG2E
 from ..light import Uberlight
+from ..memo import Memo
 from ..precision import round_to
 from ..scene import Camera
 from ..structs import copy_struct, float_run, floats_of
@@ -52,7 +53,7 @@ def make_split(width: int, rows: int) -> Split:
     return sp
 
 
-_MEDIUM: dict = {}  # medium_constants by the exact values they are made from
+_MEDIUM = Memo(256)  # medium_constants by the exact values they are made from
 
 
 def medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:
@@ -65,12 +66,7 @@ def _medium_entry(medium, light: Uberlight, precision: str, rounding: str) -> tu
     # (key, constants): the key is the exact bits of what they depend on
     key = (precision, rounding) + tuple(float(x).hex() for x in (medium.sigma_t, medium.sigma_s, medium.g,
                                                                   light.shearx, light.sheary))
-    hit = _MEDIUM.get(key)
-    if hit is None:
-        if len(_MEDIUM) > 256:
-            _MEDIUM.clear()
-        hit = _MEDIUM[key] = _medium_constants(medium, light, precision, rounding)
-    return key, hit
+    return key, _MEDIUM.get(key, lambda: _medium_constants(medium, light, precision, rounding))
 
 
 def _medium_constants(medium, light: Uberlight, precision: str, rounding: str) -> dict:

@@ -8,6 +8,7 @@ import numpy as np
 import warp as wp
 
 from ..constants import SQUARE_ROUNDNESS
+from ..memo import Memo
 from ..light import Uberlight
 from ..precision import round_to
 from .host import NO_SHADOW, LightConstants, rounded_values, shader_constants
@@ -125,7 +126,7 @@ def to_params(light: Uberlight, lc: LightConstants, device, cache: dict | None =
     return p
 
 
-_FIELDS: dict = {}  # the fields' values by the constants they are made from
+_FIELDS = Memo(256)  # the fields' values by the constants they are made from
 
 
 def set_shadow(p: LightParams, sm, bounds, device, cache: dict | None = None):
@@ -152,16 +153,14 @@ def _constant_fields(lc: LightConstants) -> list:
     most of to_params."""
     f = lc.features
     key = (f.precision, f.rounding, _exact_key(lc.values), _exact_key(lc.interp))
-    hit = _FIELDS.get(key)
-    if hit is None:
-        hit = [(k, _wp_value(v)) for k, v in shader_constants(lc).items()]
-        interp = {k: v for k, v in lc.interp.items() if not isinstance(v, int)}
-        hit += [(k, v) for k, v in lc.interp.items() if isinstance(v, int)]
-        hit += [(k, _wp_value(v)) for k, v in rounded_values(interp, "fp32", "nearest").items()]
-        if len(_FIELDS) > 256:
-            _FIELDS.clear()
-        _FIELDS[key] = hit
-    return hit
+    return _FIELDS.get(key, lambda: _struct_fields(lc))
+
+
+def _struct_fields(lc: LightConstants) -> list:
+    out = [(k, _wp_value(v)) for k, v in shader_constants(lc).items()]
+    interp = {k: v for k, v in lc.interp.items() if not isinstance(v, int)}
+    out += [(k, v) for k, v in lc.interp.items() if isinstance(v, int)]
+    return out + [(k, _wp_value(v)) for k, v in rounded_values(interp, "fp32", "nearest").items()]
 
 
 def _exact_key(values: dict) -> tuple:
