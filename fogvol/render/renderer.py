@@ -280,9 +280,9 @@ class Renderer:
         """A LightSetup per light (None where it is not seen), kept while the light, camera, medium
         and settings stay the same, so a repeated frame spends its host time on launches only.
         Where some are made anew: ``before_place()`` before the depth buffer is read for their
-        planes, and ``after_place(kept, seen, placed)`` with the kept lights' setups by index and
-        new lights' indices: once the placement's read-back is queued (placed=False; the new
-        lights whose volume is in view) and once they are placed (True; those that are seen)."""
+        planes, and ``after_place(kept, new)`` with the kept lights' setups by index and new lights'
+        indices: once the placement's read-back is queued (the new lights whose volume is in view)
+        and once they are placed (those that are seen)."""
         sc = self.scene
         full_keys = [(lk, keys.camera, keys.medium, self._geometry, fs) for lk in keys.lights]
         if not self.reuse_shadow_maps:  # nothing carries over between frames
@@ -301,7 +301,7 @@ class Renderer:
             def before_wait(fps):  # while the placement's depth read-back is on its way
                 visible = {i for i, fp in zip(missing, fps) if fp.visible}
                 if after_place is not None:
-                    after_place(kept, visible, placed=False)
+                    after_place(kept, visible)
                 for i in sorted(visible):
                     light = sc.lights[i]
                     sm = self._shadow_map(light) if self.has_mesh and light.shadow.enabled else None
@@ -313,7 +313,7 @@ class Renderer:
                                   staging=self._staging, between=before_wait)
             self._compile_seconds += self._footprints.compile_seconds
             if after_place is not None:
-                after_place(kept, {i for i, p in zip(missing, placed) if p.planes is not None}, placed=True)
+                after_place(kept, {i for i, p in zip(missing, placed) if p.planes is not None})
             for i, p in zip(missing, placed):
                 setup = None
                 if p.planes is not None:
@@ -556,12 +556,12 @@ class Renderer:
         early: set = set()
         summed: set = set()  # the early lights whose chunks' sums ran (the composite must not fold them)
 
-        def launch_kept(kept: dict, seen_new: set, placed: bool):
+        def launch_kept(kept: dict, seen_new: set):
             # the kept lights' planes run while the new lights are set up, where that keeps the
             # order in which the lights add to the fog (two terms add the same either way). Before
-            # the placement (placed=False) ``seen_new`` holds every new light whose volume is in
-            # view, of which those seen are a part: a light launched then keeps the order for any
-            # of them, and one that may prove the last has its sums run (see summed)
+            # the placement ``seen_new`` holds every new light whose volume is in view, of which
+            # those seen are a part: a light launched then keeps the order for any of them, and
+            # one that may prove the last has its sums run (see summed)
             if self.multisample is not None:
                 return
             seen = sorted({i for i, st in kept.items() if st is not None} | seen_new)

@@ -91,8 +91,9 @@ def place_lights(lights: list, cam, view: View, depth: wp.array, planes: int, pl
     split of its planes over threads is made from them). One depth pass per light, one read-back
     for all. ``footprints``: the caller's kept Footprints (fogvol.render.footprint); ``staging``:
     its kept (extents, clips) Staging; ``between(footprints)``: called once the depth passes and
-    their read-back are queued, before the host waits for them (a GPU frame queues its shadow
-    maps there, so that the read-back does not wait for them nor they for the placement)."""
+    their read-back are queued, before the host waits for them (the Renderer launches the lights
+    it keeps there and queues the new lights' shadow maps: the read-back waits for none of them,
+    and they do not wait for the placement)."""
     fps = (footprints or Footprints())(lights, cam)
     ext_st, clip_st = staging or (Staging(wp.get_device(device)), Staging(wp.get_device(device), wp.vec4))
     rows = [rows_up_to is not None and fp.visible and fp.pixels <= rows_up_to for fp in fps]
