@@ -30,7 +30,7 @@ from .keys import SceneKeys
 from .multisample import Guide, Multisample, clear_listed, coherence, list_length, select
 from .result import LightStats, RenderResult
 from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights, prepare_light
-from .transfer import Staging, Uploads
+from .transfer import Staging
 from .split_frame import SplitFrames
 from .store import Kept
 from .values import make_split, make_view
@@ -73,7 +73,6 @@ class Renderer:
         self._view_cache = None
         self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
         self._staging = (Staging(self.device), Staging(self.device, wp.vec4))  # the placement's (extents, clips)
-        self._uploader = Uploads(self.device)  # set-ups' small arrays
         self._settings_kept = None  # (key, FrameSettings) of the last frame (see _settings)
         dev = self.device
         self._unused = dict(partial=wp.zeros((1, 1, 1), dtype=wp.vec3, device=dev),
@@ -294,8 +293,7 @@ class Renderer:
             kept = {i: self._setup_cache.get(k) for i, k in enumerate(full_keys) if i not in missing}
             ctx = SetupContext(cam=sc.camera, medium=sc.medium, device=self.device, options=self.options,
                                has_mesh=self.has_mesh, bands=self.bands, uploads=self._uploads,
-                               unused=self._unused, keys=self.keys, params=self._params,
-                               uploader=self._uploader)
+                               unused=self._unused, keys=self.keys, params=self._params)
             prepared = {}
 
             def before_wait(fps):  # while the placement's depth read-back is on its way

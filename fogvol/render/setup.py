@@ -20,7 +20,7 @@ from .device import LightFrame, View
 from .footprint import Footprints
 from .kernels import SPAN, rect_extent, rect_max
 from .plane_kernel import plane_kernel
-from .transfer import Staging, Uploads
+from .transfer import Staging
 from .values import light_frame
 
 
@@ -156,7 +156,6 @@ class SetupContext:
     uploads: dict  # textures already on the device
     unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
     keys: object = None  # the Renderer's SceneKeys (with params: see light_params)
-    uploader: Uploads | None = None  # the Renderer's pinned uploads (None: plain ones)
     params: object = None  # a Kept store of LightParams by what they are made of but the shadow map
 
 
@@ -228,12 +227,11 @@ def make_setup(light: Uberlight, placed: Placement, ctx: SetupContext, fs: Frame
                           shadow_samples=fs.shadow_samples, surfaces_only=not light.volumetric)
     b = ps.bounds
     b = np.append(b, b[-1])  # the last slab ends at the last bound for any offset (see slab_start)
-    up = ctx.uploader or Uploads(dev)
-    bounds = up.array(b.astype(np.float32), float)
+    bounds = wp.array(b.astype(np.float32), dtype=float, device=dev)
     partial, table, row_chunks = ctx.unused["partial"], ctx.unused["table"], ctx.unused["rows"]
     if n_chunks > 1:
         partial = wp.empty((n_chunks, y1 - y0, x1 - x0), dtype=wp.vec3, device=dev)
-        table = up.array(np.ascontiguousarray(chunks.table, np.int32), wp.vec4i)
-        row_chunks = up.array(np.ascontiguousarray(chunks.per_row, np.int32), int)
+        table = wp.array(chunks.table, dtype=wp.vec4i, device=dev)
+        row_chunks = wp.array(chunks.per_row, dtype=int, device=dev)
     return LightSetup(footprint=fp, planes=ps, features=F, params=lp, frame=fr, kernel=kernel, bounds=bounds,
                       chunks=chunks if n_chunks > 1 else None, partial=partial, table=table, row_chunks=row_chunks)

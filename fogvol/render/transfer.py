@@ -2,8 +2,9 @@
 
 A copy from pageable host memory is made synchronously through a staging buffer, and behind
 queued kernels it took 0.046 ms for 1 KB on an H200 against 0.012 ms from pinned memory (the
-upload table of bench/moving_profile.py); a moving light's frame makes several. Both helpers
-keep their pinned buffers, so a frame allocates none; on a CPU they are plain arrays.
+upload table of bench/moving_profile.py), and a read-back into a new array waits for everything
+queued before it. The placement's upload and read-back (fogvol.render.setup.place_lights) go
+through kept pinned buffers instead, so a frame allocates none; on a CPU they are one array.
 """
 
 from __future__ import annotations
@@ -48,38 +49,3 @@ class Staging:
         """Wait for what download queued (and the work before it), not for what was queued since."""
         if self.dev is not self.host:
             wp.synchronize_event(self._event)
-
-
-class Uploads:
-    """Small arrays a light's set-up keeps on the device (its planes' bounds, its chunk table),
-    each copied from a kept pinned buffer whose last copy has completed (its event), so that the
-    copy is queued behind the kernels rather than waited for."""
-
-    LIMIT = 16  # pinned buffers kept
-
-    def __init__(self, device):
-        self.device = device
-        self._kept: list = []  # [pinned wp.array, its dtype, the event of its last copy]
-
-    def array(self, values: np.ndarray, dtype) -> wp.array:
-        """``values`` (a contiguous array of ``dtype``'s scalars, one row per element) on the device."""
-        n = values.shape[0]
-        if not self.device.is_cuda:
-            return wp.array(values, dtype=dtype, device=self.device)
-        entry = self._free(n, dtype)
-        host, _, event = entry
-        host.numpy()[:n] = values
-        out = wp.empty(n, dtype=dtype, device=self.device)
-        wp.copy(out, host, count=n)
-        wp.get_stream(self.device).record_event(event)
-        return out
-
-    def _free(self, n: int, dtype) -> list:
-        for entry in self._kept:
-            if entry[1] is dtype and entry[0].shape[0] >= n and entry[2].is_complete:
-                return entry
-        if len(self._kept) >= self.LIMIT:
-            self._kept.pop(0)
-        entry = [wp.empty(max(n, 256), dtype=dtype, device="cpu", pinned=True), dtype, wp.Event(self.device)]
-        self._kept.append(entry)
-        return entry
