@@ -191,7 +191,6 @@ def _inverse(m: np.ndarray) -> np.ndarray:
     return _INVERSES.get(m.tobytes(), lambda: read_only(np.linalg.inv(m)))
 
 
-
 def _cookie_array(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=np.float32)
     if a.ndim == 2:

@@ -31,7 +31,6 @@ def light_halfspaces(light: Uberlight) -> np.ndarray:
     return _SHAPES.get(key, lambda: read_only(_light_halfspaces(light)))
 
 
-
 def _light_halfspaces(light: Uberlight) -> np.ndarray:
     z0, z1 = light.depth_range
     if light.type == "omni":

@@ -41,13 +41,13 @@ def float_run(struct, first: str, last: str) -> tuple[int, int]:
         field = getattr(ct, name)
         if field.offset != end:
             raise ValueError(f"{struct.key}: field {name} does not follow the one before it")
-        if _element(field_type(ct, name)) is not ctypes.c_float:
+        if _element(_field_type(ct, name)) is not ctypes.c_float:
             raise ValueError(f"{struct.key}: field {name} is not made of float32 values")
         end += field.size
     return start, (end - start) // 4
 
 
-def field_type(ct, name: str):
+def _field_type(ct, name: str):
     return dict(ct._fields_)[name]
 
 

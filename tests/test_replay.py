@@ -256,6 +256,8 @@ def test_a_moving_light_keeps_a_bounded_number_of_shadow_maps():
                                + list(sc.lights[1:])))
         R.render(planes=8)
     assert alive() - before <= 16
+    # the params kept for a moved light's shape hold no map of their own (light_params)
+    assert all(p.shadow.shape == (1, 1) for p in R._params._kept.values())
     made = R.counters.shadow_maps, R.counters.lights_set_up
     R.render(planes=8)  # the last frame again: nothing made anew
     assert (R.counters.shadow_maps, R.counters.lights_set_up) == made

@@ -117,4 +117,3 @@ class SceneKeys:
             kept = _UNPLACED[names] = tuple(i + 1 for i, k in enumerate(public) if k not in PLACEMENT)
         key = self(light).key
         return tuple(key[i] for i in kept)
-

@@ -19,6 +19,7 @@ from ..fields import boolean, integer
 from ..kcache import load
 from ..launch import COMPOSITE_NS, PRIMARY_NS, Bands, Replay, chunked_up_to, default_threads, plane_work, run_ops
 from ..light import Uberlight
+from ..memo import Memo
 from ..options import DEFAULT_OPTIONS, RenderOptions
 from ..scene import Scene
 from ..shadow import build_shadow_map
@@ -30,9 +31,9 @@ from .keys import SceneKeys
 from .multisample import Guide, Multisample, clear_listed, coherence, list_length, select
 from .result import LightStats, RenderResult
 from .setup import FrameSettings, LightSetup, SetupContext, make_setup, place_lights, prepare_light
-from .transfer import Staging
 from .split_frame import SplitFrames
 from .store import Kept
+from .transfer import Staging
 from .values import make_split, make_view
 
 
@@ -69,7 +70,7 @@ class Renderer:
         self._maps = Kept(8)  # shadow maps by the light placement and shape they were made for
         self._uploads: dict = {}  # textures already on the device
         self._setup_cache = Kept(8)
-        self._params = Kept(8)  # LightParams by what they are made of but the shadow map (light_params)
+        self._params = Memo(8)  # LightParams by what they are made of but the shadow map (light_params)
         self._view_cache = None
         self._footprints = Footprints()  # lights' footprints, one CPU launch a frame
         self._staging = (Staging(self.device), Staging(self.device, wp.vec4))  # the placement's (extents, clips)

@@ -13,8 +13,9 @@ from .. import planes as PL
 from ..launch import Bands, Chunks, chunks_for, planes_in
 from ..light import Uberlight
 from ..options import RenderOptions
-from ..uberlight import Features, LightParams, features_of, light_constants, to_params
 from ..structs import copy_struct
+from ..uberlight import Features, LightParams, features_of, light_constants, to_params
+from ..uberlight.host import NO_SHADOW
 from ..uberlight.params import set_shadow
 from .device import LightFrame, View
 from .footprint import Footprints
@@ -156,7 +157,7 @@ class SetupContext:
     uploads: dict  # textures already on the device
     unused: dict  # the kept 1-element arrays of an unchunked light (partial, table, row_chunks)
     keys: object = None  # the Renderer's SceneKeys (with params: see light_params)
-    params: object = None  # a Kept store of LightParams by what they are made of but the shadow map
+    params: object = None  # a Memo of LightParams by what they are made of but the shadow map
 
 
 def inverse_square(light: Uberlight) -> bool:
@@ -176,13 +177,13 @@ def light_params(light: Uberlight, F: Features, sm, ctx: SetupContext) -> LightP
                                         sm.depth is None)
     # (the cookie is in the light's key by its path or array, as in the set-up's own key)
     key = (ctx.keys.unplaced(light), F, geometry, str(ctx.device))
-    kept = ctx.params.get(key)
-    if kept is None:
-        lp = to_params(light, light_constants(light, F, sm), ctx.device, ctx.uploads)
-        ctx.params.put(key, lp)
-        ctx.params.trim()
-        return lp
-    lp = copy_struct(kept)
+
+    def without_map():  # kept params hold no shadow map: the maps' store alone bounds them
+        p = to_params(light, light_constants(light, F, sm), ctx.device, ctx.uploads)
+        set_shadow(p, NO_SHADOW, None, ctx.device, ctx.uploads)
+        return p
+
+    lp = copy_struct(ctx.params.get(key, without_map))
     if sm is not None:
         bounds = sm.bounds(F.bounds_block) if F.footprint_bounds else None
         set_shadow(lp, sm.device_depth if sm.depth is None else sm.depth, bounds, ctx.device, ctx.uploads)

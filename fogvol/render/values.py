@@ -16,7 +16,6 @@ from ..precision import round_to
 from ..scene import Camera
 from ..structs import copy_struct, float_run, floats_of
 from .device import LightFrame, Split, View
-from .store import Kept
 
 
 def make_view(cam: Camera) -> View:
@@ -86,7 +85,7 @@ def set_medium(fr: LightFrame, mc: dict):
 
 
 _PLACED = float_run(LightFrame, "origin", "clip5")  # the fields that a moved light changes, in order
-_FRAMES = Kept(16)  # LightFrames by what they hold but the light's placement and planes (light_frame)
+_FRAMES = Memo(16)  # LightFrames by what they hold but the light's placement and planes (light_frame)
 
 
 def light_frame(light: Uberlight, cam: Camera, fp: PL.LightFootprint, ps: PL.PlaneSet, medium, precision: str,
@@ -101,19 +100,16 @@ def light_frame(light: Uberlight, cam: Camera, fp: PL.LightFootprint, ps: PL.Pla
     reach = light.depth_range[1] * (1.0 + reach_margin) if light.type == "omni" else 0.0
     key = (mkey, bool(jitter), light.volumetric) + tuple(float(x).hex() for x in (
         medium.sigma_t, footprint[0], footprint[1], reach, light.falloffdist))
-    kept = _FRAMES.get(key)
-    if kept is None:
-        kept = LightFrame()
-        kept.jitter = int(jitter)
-        kept.fog = int(light.volumetric)
-        kept.sigma_t = medium.sigma_t
-        set_medium(kept, mc)
-        kept.footprint = wp.vec2(*footprint)
-        kept.reach = reach
-        kept.fall_h = light.falloffdist
-        _FRAMES.put(key, kept)
-        _FRAMES.trim()
-    fr = copy_struct(kept)
+
+    def template():
+        t = LightFrame()
+        t.jitter, t.fog, t.sigma_t = int(jitter), int(light.volumetric), medium.sigma_t
+        set_medium(t, mc)
+        t.footprint = wp.vec2(*footprint)
+        t.reach, t.fall_h = reach, light.falloffdist
+        return t
+
+    fr = copy_struct(_FRAMES.get(key, template))
     to_light = light.to_light
     m = to_light @ cam.to_world  # PL.light_to_camera
     # origin, dir_f, dir_x, dir_y: the camera in light space, and a ray's direction per unit view

@@ -8,8 +8,8 @@ import numpy as np
 import warp as wp
 
 from ..constants import SQUARE_ROUNDNESS
-from ..memo import Memo
 from ..light import Uberlight
+from ..memo import Memo
 from ..precision import round_to
 from .host import NO_SHADOW, LightConstants, rounded_values, shader_constants
 
