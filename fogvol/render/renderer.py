@@ -248,7 +248,8 @@ class Renderer:
         fs = self._settings(planes=planes, placement=placement)
         depth = self.primary()[0] if depth is None else depth
         return place_lights(self.scene.lights, self.scene.camera, self.view(), depth, fs.planes, fs.placement,
-                            self.device, rows_up_to=1 << 62 if rows else None)
+                            self.device, rows_up_to=1 << 62 if rows else None, footprints=self._footprints,
+                            staging=self._staging)
 
     def _settings(self, stats=False, full=False, **given) -> FrameSettings:
         """The frame's settings: the scene's [render] table overridden by render()'s arguments
