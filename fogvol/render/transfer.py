@@ -14,15 +14,15 @@ import warp as wp
 
 
 class Staging:
-    """A float array on the host and its twin on the device, kept at the largest size asked for:
-    a frame's small upload and read-back with no allocation, through pinned memory on a GPU, so
-    that both are queued with the kernels and the host waits only for the read-back's event (on
-    a CPU the two are one array)."""
+    """An array (of floats or float vectors) on the host and its twin on the device, kept at the
+    largest size asked for: a frame's small upload and read-back with no allocation, through
+    pinned memory on a GPU, so that both are queued with the kernels and the host waits only for
+    the read-back's event (on a CPU the two are one array)."""
 
     def __init__(self, device, dtype=float):
         self.device, self.dtype = device, dtype
-        self.host = self.dev = None
-        self.view = np.zeros(0, np.float32)
+        self.host = self.dev = self.view = None  # view: the host array's NumPy view
+        self._event = None  # recorded after the last download
 
     def reserve(self, n: int) -> np.ndarray:
         """The host side's first ``n`` values, to fill (their device twin: ``self.dev``)."""
@@ -30,9 +30,7 @@ class Staging:
             cuda = self.device.is_cuda
             self.host = wp.empty(max(n, 64), dtype=self.dtype, device="cpu", pinned=cuda)
             self.dev = wp.empty(self.host.shape[0], dtype=self.dtype, device=self.device) if cuda else self.host
-            self.view = self.host.numpy()
-            if self.view.ndim > 1:
-                self.view = self.view.reshape(self.view.shape[0], -1)
+            self.view = self.host.numpy()  # (n,) or, of vectors, (n, length)
         return self.view[:n]
 
     def upload(self, n: int):
