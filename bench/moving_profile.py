@@ -5,7 +5,8 @@ millimetre a frame, against repeats of one frame.
                                    [--frames 40] [--profile PATH] [--no-jitter]
 
 Prints the medians of a moving frame (set_scene and the render call's host time, and the time
-until the device is idle; the moved scenes are built beforehand) and of a static one; the pieces
+until the device is idle; the moved scenes are built beforehand) and of a static one, and each
+one's time a frame when frames are queued in a row without waiting (as a sequence renders); the pieces
 a moving frame adds, timed alone (its shadow map, with and without its bounds); on a GPU,
 whether a set-up's small upload waits for the kernels queued before it; the frame's host time by
 stage; on a GPU, the moved frames' images against the CPU's; and the functions a profiler finds
@@ -107,13 +108,23 @@ def main():
     # every field) is the caller's work, timed apart below
     moved = [moved_light(sc, i) for i in range(3 * args.frames + 4)]
 
-    def moving(_i):
+    def moving(_i, wait=True):
         step[0] += 1
         R.set_scene(moved[step[0] % len(moved)])
-        R.render(planes=args.planes, to_host=False)
+        R.render(planes=args.planes, to_host=False, wait=wait)
 
-    def static(_i):
-        R.render(planes=args.planes, to_host=False)
+    def static(_i, wait=True):
+        R.render(planes=args.planes, to_host=False, wait=wait)
+
+    def in_a_row(frame, n: int) -> float:
+        """ms a frame over n frames queued one after another (wait=False, as a sequence renders
+        them), the device waited for once at the end: the rate of a sweep."""
+        sync()
+        t = time.perf_counter()
+        for i in range(n):
+            frame(i, wait=False)
+        sync()
+        return (time.perf_counter() - t) / n * 1e3
 
     for _ in range(3):
         moving(0)
@@ -127,6 +138,14 @@ def main():
     st = timed(static, sync, args.frames)
     tab.row("moving", f"{mv[0]:.2f}", f"{mv[1]:.2f}")
     tab.row("static", f"{st[0]:.2f}", f"{st[1]:.2f}")
+    # the median of 5 runs of frames in a row, each kind in turns
+    rows = {"moving": [], "static": []}
+    for _ in range(5):
+        R.set_scene(sc)
+        rows["static"].append(in_a_row(static, args.frames))
+        rows["moving"].append(in_a_row(moving, args.frames))
+    for name, v in rows.items():
+        tab.row(f"{name}, {args.frames} in a row (wait=False)", "", f"{statistics.median(v):.2f} a frame")
 
     light = sc.lights[0]
     parts = Table(["piece alone", "ms (until idle)"], title="what a moving frame adds, each timed alone")

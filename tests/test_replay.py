@@ -377,3 +377,29 @@ def test_a_kept_chunked_light_launched_before_a_hidden_moved_one_is_placed():
         want = Renderer(scene, threads=1, options=opts).render(planes=16)
         assert np.array_equal(got.beauty, want.beauty) and np.array_equal(got.fog, want.fog), step
     assert R.counters.kept_lights_early == 2
+
+
+def test_frames_queued_without_waiting_equal_waited_ones():
+    """render(to_host=False, wait=False), as a sequence renders its frames: each frame's layers,
+    copied behind it as the sequence's read-back is, equal a waited frame's, a moving light's
+    and a split frame's included; wait=False with to_host=True is refused."""
+    import dataclasses
+
+    sc = small(fv.load_scene(scene_path("dusty_room")), 48, 27)
+    sun = sc.lights[0]
+    sun = sun.replace(shadow=dataclasses.replace(sun.shadow, resolution=16))
+    opts = RenderOptions(replay=True, plane_chunks=3)
+    queued, waited = Renderer(sc, threads=1, options=opts), Renderer(sc, threads=1, options=opts)
+    for step, split in ((0, {}), (1, {}), (1, {}), (2, {"fog_scale": 0.5}), (3, {})):
+        moved = sun.replace(position=tuple(np.add(sun.position, (0.003 * step, 0.0, 0.0))))
+        scene = sc.replace(lights=[moved, *sc.lights[1:]])
+        queued.set_scene(scene)
+        waited.set_scene(scene)
+        got = queued.render(planes=16, to_host=False, wait=False, **split)
+        copies = [wp.clone(a) for a in (got.beauty, got.fog, got.depth)]
+        want = waited.render(planes=16, **split)
+        for a, b in zip(copies, (want.beauty, want.fog, want.depth)):
+            assert np.array_equal(a.numpy(), b), (step, split)
+        assert got.seconds > 0.0
+    with pytest.raises(ValueError, match="wait=False needs to_host=False"):
+        queued.render(planes=16, wait=False)

@@ -390,7 +390,7 @@ class Renderer:
     def render(self, planes: int | None = None, precision: str | None = None, rounding: str | None = None,
                jitter: bool | None = None, placement: str | None = None, exact_slabs: bool | None = None,
                shadow_samples: int | None = None, fog_scale: float | None = None, aa: int | None = None,
-               stats: bool = False, full: bool = False, to_host: bool = True) -> RenderResult:
+               stats: bool = False, full: bool = False, to_host: bool = True, wait: bool = True) -> RenderResult:
         """Render one frame. The arguments override the scene's [render] table (None: the table's)
         and are checked as it is; ``fog_scale`` below 1 or ``aa`` above 1 make the frame from two
         Renderers kept by this one (fogvol.render.resample). ``stats`` adds per-plane fragment
@@ -398,12 +398,25 @@ class Renderer:
         features compiled in; ``to_host=False`` leaves the layers on the device (as wp arrays), the
         frame finished; on a GPU they are the Renderer's own buffers, overwritten by its next frame,
         and on either device the depth layer is the one the next frames reuse while the camera and
-        meshes stay (a split frame's layers are its own)."""
+        meshes stay (a split frame's layers are its own). ``wait=False`` (with ``to_host=False``)
+        returns once the frame's work is queued on a GPU, without waiting for it: work queued
+        after it on the device's stream (a copy of its layers) sees the finished frame, and the
+        host sets up the next frame while the device renders this one; ``seconds`` is then the
+        host's time. (A CPU's kernels run as they are launched: there it changes nothing.)"""
         t0 = time.perf_counter()
+        if to_host and not wait:
+            raise ValueError("render: wait=False needs to_host=False (the host's arrays wait for the frame)")
         self._compile_seconds = 0.0
-        fs = self._settings(stats, full, planes=planes, precision=precision, rounding=rounding, jitter=jitter,
-                            placement=placement, exact_slabs=exact_slabs, shadow_samples=shadow_samples,
-                            fog_scale=fog_scale, aa=aa)
+        result = self._render_frame(t0, to_host, stats=stats, full=full, planes=planes, precision=precision,
+                                    rounding=rounding, jitter=jitter, placement=placement, exact_slabs=exact_slabs,
+                                    shadow_samples=shadow_samples, fog_scale=fog_scale, aa=aa)
+        if not to_host and wait and not self._part:
+            wp.synchronize_device(self.device)
+            result.seconds = time.perf_counter() - t0 - self._compile_seconds
+        return result
+
+    def _render_frame(self, t0, to_host: bool, stats: bool, full: bool, **overrides) -> RenderResult:
+        fs = self._settings(stats, full, **overrides)
         if fs.fog_scale != 1.0 or fs.aa != 1:
             return self._render_split(t0, fs, to_host)
         sc = self.scene
@@ -677,9 +690,7 @@ class Renderer:
             keep = kept if isinstance(kept, tuple) else (kept,) * len(layers)
             arrays = [a.numpy().copy() if k and self.device.is_cpu else a.numpy() for a, k in zip(layers, keep)]
         else:
-            if not self._part:
-                wp.synchronize_device(self.device)
-            arrays = list(layers)
+            arrays = list(layers)  # render() waits for them unless asked not to
         seconds = time.perf_counter() - t0 - self._compile_seconds
         return RenderResult(*arrays, seconds=seconds, planes=fs.planes, precision=fs.precision, lights=light_stats)
 

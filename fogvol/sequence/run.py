@@ -59,7 +59,9 @@ def _render(scene_path: str, n: int, opts: FrameOptions, to_host: bool):
     if opts.resolution is not None:
         frame_scene = frame_scene.replace(camera=frame_scene.camera.replace(resolution=tuple(opts.resolution)))
     renderer.set_scene(frame_scene)
-    return renderer.render(**opts.render_overrides(), full=opts.full, to_host=to_host)
+    # on the device the frame is only queued: its read-back (Readback.start) is queued behind it,
+    # and the host goes on to the next frame's set-up while the device renders this one
+    return renderer.render(**opts.render_overrides(), full=opts.full, to_host=to_host, wait=to_host)
 
 
 def _header(scene_path: str, n: int, result, key: str, exposure) -> dict:
