@@ -82,10 +82,12 @@ def test_local_cluster_frames_equal_single_process_frames(tmp_path):
     a.mkdir()
     b.mkdir()
     frames = list(range(4))
-    render_sequence(SWEEP, frames, str(a / "f_####.exr"), OPTS, workers=1, progress=False)
+    here = render_sequence(SWEEP, frames, str(a / "f_####.exr"), OPTS, workers=1, progress=False)
     res = render_sequence(SWEEP, frames, str(b / "f_####.exr"), OPTS, workers=2, progress=False,
                           stats_log=str(b / "stats.jsonl"))
     assert [r.frame for r in res] == frames and len({r.worker for r in res}) >= 1
+    # the stats line's fragments: summed on the device in this process, from the host's layer there
+    assert [r.fragments for r in here] == [r.fragments for r in res] and min(r.fragments for r in res) > 0
     for x, y in zip(frames_of(a, 4), frames_of(b, 4)):
         assert np.array_equal(x, y)
     lines = (b / "stats.jsonl").read_text().splitlines()

@@ -22,7 +22,8 @@ from .. import io
 from .frames import FrameOptions, stored_channels
 
 def needed_fields(opts: FrameOptions) -> tuple:
-    """The RenderResult fields a frame's files need (shaded always: the stats line counts it)."""
+    """The RenderResult fields a frame's files and stats line need (shaded: the stats line counts
+    it; a sequence on the device sums it there, Readback)."""
     out = [ch.field for ch in stored_channels(opts.layers)]
     if opts.preview is not None:
         out.append("beauty")
@@ -77,13 +78,14 @@ class Readback:
 
         self.device = wp.get_device(device)
         self.channels = stored_channels(opts.layers)
-        self.extra = tuple(f for f in needed_fields(opts) if f in ("beauty", "shaded"))
+        # (the stats line's count of shaded fragments is summed on the device: PlanarFrame)
+        self.extra = tuple(f for f in needed_fields(opts) if f == "beauty")
         self.ring: list = [None] * slots
 
     def start(self, result, slot: int):
         """Queue the casts and copies of a to_host=False result; returns a function that waits for
-        them and gives (host fields, (channels, names stored as half)) for ``write_frame``, taking
-        a path to name in an error."""
+        them and gives (host fields, (channels, names stored as half)) for ``write_frame`` and the
+        frame's shaded fragments, taking a path to name in an error."""
         import warp as wp
 
         from .planar import PlanarFrame, matches
@@ -103,7 +105,7 @@ class Readback:
         def wait(path: str):
             if event is not None:
                 wp.synchronize_event(event)
-            return {f: b.numpy() for f, b in extra.items()}, planar.stored(path)
+            return {f: b.numpy() for f, b in extra.items()}, planar.stored(path), planar.fragments()
 
         return wait
 

@@ -68,6 +68,17 @@ def scalar_float(src: wp.array2d(dtype=float), c0: int, out: wp.array3d(dtype=fl
     _checked(src[y, x], src[y, x], c0, checks)
 
 
+@wp.kernel
+def row_sums(src: wp.array2d(dtype=float), total: wp.array(dtype=wp.float64)):
+    # a frame's shaded fragments for its stats line: whole counts, so float64 sums them exactly
+    # in any order of the rows' atomic adds
+    y = wp.tid()
+    s = wp.float64(0.0)
+    for x in range(src.shape[1]):
+        s += wp.float64(src[y, x])
+    wp.atomic_add(total, 0, s)
+
+
 @dataclass
 class Launch:
     """One kernel's share of a frame's channels: those of one field and type."""
@@ -97,15 +108,20 @@ class PlanarFrame:
         self.dev = [wp.empty((g.count, H, W), dtype=wp.float16 if g.half else float, device=self.device)
                     for g in self.launches]
         self.checks = wp.zeros((len(channels), 3), dtype=float, device=self.device)
+        self.shaded = wp.zeros(1, dtype=wp.float64, device=self.device)  # the frame's shaded fragments
         if self.device.is_cuda:
             self.host = [wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True) for a in self.dev]
             self.host_checks = wp.empty(self.checks.shape, dtype=float, device="cpu", pinned=True)
+            self.host_shaded = wp.empty(1, dtype=wp.float64, device="cpu", pinned=True)
         else:
-            self.host, self.host_checks = self.dev, self.checks
+            self.host, self.host_checks, self.host_shaded = self.dev, self.checks, self.shaded
 
     def launch(self, result, stream=None):
-        """Queue the kernels (and on a GPU the copies) for a to_host=False result's layers."""
+        """Queue the kernels (and on a GPU the copies) for a to_host=False result's layers and its
+        count of shaded fragments."""
         self.checks.zero_()
+        self.shaded.zero_()
+        wp.launch(row_sums, dim=self.shape[0], inputs=[result.shaded, self.shaded], device=self.device)
         for g, out in zip(self.launches, self.dev):
             if g.count == 3:
                 kernel = colour_half if g.half else colour_float
@@ -117,6 +133,11 @@ class PlanarFrame:
             for h, d in zip(self.host, self.dev):
                 wp.copy(h, d, stream=stream)
             wp.copy(self.host_checks, self.checks, stream=stream)
+            wp.copy(self.host_shaded, self.shaded, stream=stream)
+
+    def fragments(self) -> int:
+        """The frame's shaded fragments, once the copies are done."""
+        return int(round(float(self.host_shaded.numpy()[0])))
 
     def stored(self, path: str) -> tuple:
         """(channels by name, names stored as half) once the copies are done: host views, checked

@@ -227,12 +227,11 @@ def _run_here(scene_path: str, plan: Plan, opts: FrameOptions, done):
 
 def _finish(n, path, wait, opts, header, exposure, t0, render_seconds, queue_seconds, planes) -> FrameResult:
     t1 = time.perf_counter()
-    host, channels = wait(path)
+    host, channels, fragments = wait(path)
     t2 = time.perf_counter()
     preview = frame_path(opts.preview, n) if opts.preview else None
     write_frame(path, host, opts, header, preview, exposure, threads=1, channels=channels)
     now = time.perf_counter()
-    return FrameResult(frame=n, path=path, seconds=now - t0, fragments=int(round(float(host["shaded"].sum()))),
-                       planes=planes, worker=f"pid {os.getpid()}", render_seconds=render_seconds,
-                       queue_seconds=queue_seconds,
+    return FrameResult(frame=n, path=path, seconds=now - t0, fragments=fragments, planes=planes,
+                       worker=f"pid {os.getpid()}", render_seconds=render_seconds, queue_seconds=queue_seconds,
                        readback_seconds=t2 - t1, write_seconds=now - t2, exposure=exposure)
