@@ -10,7 +10,7 @@ nvidia-smi --query-gpu=name,clocks.sm,clocks.max.sm --format=csv,noheader || tru
 nproc
 for run in ${RUNS:-1 2 3}; do  # in turns: the host's speed varies from run to run
     python3 bench/moving_profile.py --device cuda:0 > "$OUT/moving_new_$run.txt"
-    echo "new $run"; head -4 "$OUT/moving_new_$run.txt" | tail -2
+    echo "new $run"; head -6 "$OUT/moving_new_$run.txt" | tail -4
     if [ -d baseline_tmp ]; then
         (cd baseline_tmp && python3 bench/moving_profile.py --device cuda:0) > "$OUT/moving_old_$run.txt"
         echo "old $run"; head -4 "$OUT/moving_old_$run.txt" | tail -2
