@@ -197,15 +197,21 @@ def main():
         small = sc.replace(camera=sc.camera.replace(resolution=(320, 180)))
         gpu, cpu = Renderer(small, device=args.device), Renderer(small, device="cpu")
         check = Table(["moved frame", "beauty vs CPU (rel. RMSE)", "fog vs CPU", "beauty vs a fresh GPU Renderer's"],
-                      title="320x180 / 64 planes (a fresh Renderer sets every light up anew: max abs difference)")
-        for i in (0, 1, 2, 3, 0):
+                      title="320x180 / 64 planes, queued in a row (wait=False), each copied behind its kernels (a "
+                            "fresh Renderer sets every light up anew: max abs difference)")
+        steps = (0, 1, 2, 3, 0)
+        queued = []
+        for i in steps:  # no wait between the frames: each copy must see its own frame
+            gpu.set_scene(moved_light(small, 40 * i))
+            q = gpu.render(planes=64, to_host=False, wait=False)
+            queued.append((wp.clone(q.beauty), wp.clone(q.fog)))
+        for i, (qb, qf) in zip(steps, queued):
             scene = moved_light(small, 40 * i)
-            gpu.set_scene(scene)
             cpu.set_scene(scene)
-            a, b = gpu.render(planes=64), cpu.render(planes=64)
+            a_beauty, a_fog, b = qb.numpy(), qf.numpy(), cpu.render(planes=64)
             fresh = Renderer(scene, device=args.device).render(planes=64)
-            check.row(str(i), f"{relative_rmse(a.beauty, b.beauty):.1e}", f"{relative_rmse(a.fog, b.fog):.1e}",
-                      f"{np.max(np.abs(a.beauty - fresh.beauty)):.1e}")
+            check.row(str(i), f"{relative_rmse(a_beauty, b.beauty):.1e}", f"{relative_rmse(a_fog, b.fog):.1e}",
+                      f"{np.max(np.abs(a_beauty - fresh.beauty)):.1e}")
         gpu.close()
         cpu.close()
 
