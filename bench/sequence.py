@@ -8,9 +8,9 @@ written to EXR, and where the time goes.
    repeats of one frame, taken in turns (medians, and the median of the per-pair ratios).
 2. The sequence: in this process (frames render one after another while writer threads encode and
    write them) and, on a CPU, with the default workers (one Dask process per core), from scratch
-   (--force), after every worker has loaded the scene and its kernels. Per frame (medians): render,
-   waiting for a free writer slot (queue),
-   read-back wait, encode and write; frames per second end to end.
+   (--force), after every worker has loaded the scene and its kernels. Per frame (medians): render
+   (on a GPU the host's time to queue the frame, which the device renders behind it), waiting for
+   a free writer slot (queue), read-back wait, encode and write; frames per second end to end.
 3. The bound the disk sets: its write bandwidth, measured in the output folder (a 256 MiB file,
    fsync'd), against the bytes a frame writes; and each EXR compression's encode time and size for
    one frame of these layers (written to memory-backed /dev/shm where there is one).
