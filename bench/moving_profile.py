@@ -6,10 +6,11 @@ millimetre a frame, against repeats of one frame.
 
 Prints the medians of a moving frame (set_scene and the render call's host time, and the time
 until the device is idle; the moved scenes are built beforehand) and of a static one, and each
-one's time a frame when frames are queued in a row without waiting (as a sequence renders); the pieces
-a moving frame adds, timed alone (its shadow map, with and without its bounds); on a GPU,
-whether a set-up's small upload waits for the kernels queued before it; the frame's host time by
-stage; on a GPU, the moved frames' images against the CPU's; and the functions a profiler finds
+one's time a frame when frames are queued in a row without waiting (as a sequence renders them);
+the pieces a moving frame adds, timed alone (its shadow map, with and without its bounds); on a
+GPU, whether a set-up's small upload waits for the kernels queued before it; the frame's host
+time by stage; on a GPU, the moved frames (queued in a row) against the CPU's and a fresh
+Renderer's; and the functions a profiler finds
 most time in over the moving frames (host time: a wait for the device shows as time in a
 synchronizing call).
 """
