@@ -371,7 +371,7 @@ def test_fogvol_cost_reads_as_one_screen(capsys):
     assert "ms per frame" in text and "plane " not in text and len(text.splitlines()) <= 16
     assert main(["cost", "scenes/stage_spot.toml", "--per-plane", "--planes", "16"]) == 0
     table = capsys.readouterr().out
-    assert sum(1 for ln in table.splitlines() if len(ln.split()) == 9 and ln.split()[0].isdigit()) == 16
+    assert sum(1 for ln in table.splitlines() if len(ln.split()) == 10 and ln.split()[0].isdigit()) == 16
     assert main(["cost", "scenes/dusty_room.toml", "--json", "--precision", "fp24"]) == 0
     c = json.loads(capsys.readouterr().out)
     assert c["precision"] == "fp24" and c["lights"][0]["counts"]["fits_ps20"] and c["lights"][0]["split"] is None

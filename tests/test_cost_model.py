@@ -32,6 +32,9 @@ def test_model_fill_matches_the_fragments_the_renderer_shades(name, jitter):
         assert np.all(np.abs(ras - measured.per_plane_rasterized) <= edge)
         assert np.all(np.abs(shd - measured.per_plane_shaded) <= edge)
         assert abs(int(shd.sum()) - measured.fragments_shaded) <= 0.001 * measured.fragments_shaded + 10
+        # each plane's slab is the one the renderer placed (its fp32 bounds)
+        bounds = np.asarray(measured.plane_bounds, np.float32)
+        assert [(p.near, p.far) for p in model.planes] == [(float(a), float(b)) for a, b in zip(bounds, bounds[1:])]
         for p in model.planes:  # a clipped polygon's pixel-centre count is its area, up to its boundary
             assert abs(p.rasterized - p.area) <= p.edge_pixels
 

@@ -64,8 +64,9 @@ class Part:
 @dataclass
 class PlaneCost:
     index: int
-    depth: float
-    area: float  # polygon area, pixels
+    depth: float  # its sample's view depth: the slab's middle (a jittered frame's sub-images
+    # each sample the slab at their own offset between near and far)
+    area: float  # polygon area, pixels (a jittered frame's: the sum of its sub-images')
     rasterized: int
     rejected: int
     shaded: int
@@ -74,6 +75,8 @@ class PlaneCost:
     tex_fetches: int
     blends: int
     exact: bool = False  # shaded with the exact-slab listing
+    near: float = 0.0  # the slab's view depths
+    far: float = 0.0
 
 
 @dataclass
@@ -253,7 +256,8 @@ def frame_cost(scene: Scene, depth: np.ndarray, placements: list, precision: str
             use = lc.exact if exact else lc
             passes, shd, rej = use.passes, f.shaded, f.rasterized - f.shaded
             lc.planes.append(PlaneCost(k, float(z), f.area, f.rasterized, rej, shd, f.edge_pixels,
-                                       shd * sum(p[0] for p in passes), shd * sum(p[1] for p in passes), shd, exact))
+                                       shd * sum(p[0] for p in passes), shd * sum(p[1] for p in passes), shd, exact,
+                                       float(b[k]), float(b[k + 1])))
             clocks += shd * use.clocks_per_fragment + rej * part.z_cost * len(passes)
         lights.append(lc)
     return FrameCost(part=part, lights=lights, plane_clocks=clocks)

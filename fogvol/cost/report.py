@@ -37,10 +37,11 @@ def shader_lines(lc: LightCost) -> list:
 
 
 def plane_table(lc: LightCost) -> list:
-    lines = [f"{'plane':>5} {'depth':>9} {'area':>10} {'raster':>8} {'rejected':>8} {'shaded':>8} "
+    lines = [f"{'plane':>5} {'depth':>9} {'slab':>19} {'area':>10} {'raster':>8} {'rejected':>8} {'shaded':>8} "
              f"{'alu cyc':>10} {'tex':>8} {'blends':>8}"]
     for p in lc.planes:
-        lines.append(f"{p.index:5d} {p.depth:9.4f} {p.area:10.1f} {p.rasterized:8d} {p.rejected:8d} "
+        lines.append(f"{p.index:5d} {p.depth:9.4f} {p.near:9.4f}-{p.far:<9.4f} {p.area:10.1f} {p.rasterized:8d} "
+                     f"{p.rejected:8d} "
                      f"{p.shaded:8d} {p.alu_cycles:10d} {p.tex_fetches:8d} {p.blends:8d}")
     return lines
 
