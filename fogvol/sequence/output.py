@@ -22,12 +22,11 @@ from .. import io
 from .frames import FrameOptions, stored_channels
 
 def needed_fields(opts: FrameOptions) -> tuple:
-    """The RenderResult fields a frame's files and stats line need (shaded: the stats line counts
-    it; a sequence on the device sums it there, Readback)."""
+    """The RenderResult fields a frame's files need (its stats line's count of shaded fragments
+    is the result's own, or on the device summed there: Readback)."""
     out = [ch.field for ch in stored_channels(opts.layers)]
     if opts.preview is not None:
         out.append("beauty")
-    out.append("shaded")
     return tuple(dict.fromkeys(out))
 
 
@@ -79,7 +78,7 @@ class Readback:
         self.device = wp.get_device(device)
         self.channels = stored_channels(opts.layers)
         # (the stats line's count of shaded fragments is summed on the device: PlanarFrame)
-        self.extra = tuple(f for f in needed_fields(opts) if f == "beauty")
+        self.extra = ("beauty",) if opts.preview is not None else ()
         self.ring: list = [None] * slots
 
     def start(self, result, slot: int):
