@@ -382,7 +382,8 @@ def test_a_kept_chunked_light_launched_before_a_hidden_moved_one_is_placed():
 def test_frames_queued_without_waiting_equal_waited_ones():
     """render(to_host=False, wait=False), as a sequence renders its frames: each frame's layers,
     copied behind it as the sequence's read-back is, equal a waited frame's, a moving light's
-    and a split frame's included; wait=False with to_host=True is refused."""
+    and a split frame's included; wait=False with to_host=True, or a wait that is not a bool, is
+    refused."""
     import dataclasses
 
     sc = small(fv.load_scene(scene_path("dusty_room")), 48, 27)
@@ -401,5 +402,7 @@ def test_frames_queued_without_waiting_equal_waited_ones():
         for a, b in zip(copies, (want.beauty, want.fog, want.depth)):
             assert np.array_equal(a.numpy(), b), (step, split)
         assert got.seconds > 0.0
-    with pytest.raises(ValueError, match="wait=False needs to_host=False"):
+    with pytest.raises(fv.FogvolError, match=r"Renderer.render\(wait\) = False: needs to_host=False"):
         queued.render(planes=16, wait=False)
+    with pytest.raises(fv.FogvolError, match=r"Renderer.render\(wait\) = 'no': must be true or false"):
+        queued.render(planes=16, to_host=False, wait="no")

@@ -404,8 +404,12 @@ class Renderer:
         host sets up the next frame while the device renders this one; ``seconds`` is then the
         host's time. (A CPU's kernels run as they are launched: there it changes nothing.)"""
         t0 = time.perf_counter()
-        if to_host and not wait:
-            raise ValueError("render: wait=False needs to_host=False (the host's arrays wait for the frame)")
+        try:
+            to_host, wait = boolean("to_host", to_host), boolean("wait", wait)
+            if to_host and not wait:
+                raise FieldError("wait", wait, "needs to_host=False (the host's arrays wait for the frame)")
+        except FieldError as e:
+            raise FogvolError(e.reason, field=f"Renderer.render({e.field})", value=e.value) from None
         self._compile_seconds = 0.0
         result = self._render_frame(t0, to_host, stats=stats, full=full, planes=planes, precision=precision,
                                     rounding=rounding, jitter=jitter, placement=placement, exact_slabs=exact_slabs,
