@@ -41,8 +41,7 @@ def plane_table(lc: LightCost) -> list:
              f"{'alu cyc':>10} {'tex':>8} {'blends':>8}"]
     for p in lc.planes:
         lines.append(f"{p.index:5d} {p.depth:9.4f} {p.near:9.4f}-{p.far:<9.4f} {p.area:10.1f} {p.rasterized:8d} "
-                     f"{p.rejected:8d} "
-                     f"{p.shaded:8d} {p.alu_cycles:10d} {p.tex_fetches:8d} {p.blends:8d}")
+                     f"{p.rejected:8d} {p.shaded:8d} {p.alu_cycles:10d} {p.tex_fetches:8d} {p.blends:8d}")
     return lines
 
 
